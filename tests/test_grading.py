@@ -1,0 +1,59 @@
+"""The exercise grader: solutions pass, untouched exercises are 'not attempted', wrong answers fail clearly."""
+from pathlib import Path
+
+import pytest
+
+from softac import grading
+from softac.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("chapter", grading.CHAPTERS)
+def test_every_solution_passes(chapter):
+    results = grading.grade(chapter, ROOT / "solutions")
+    assert results, f"no checks registered for {chapter}"
+    failures = [r for r in results if r.status != grading.PASSED]
+    assert not failures, grading.report(failures)
+
+
+@pytest.mark.parametrize("chapter", grading.CHAPTERS)
+def test_untouched_exercises_are_reported_not_attempted(chapter):
+    results = grading.grade(chapter, ROOT / "exercises")
+    assert results and all(r.status == grading.NOT_ATTEMPTED for r in results), grading.report(results)
+
+
+@pytest.mark.parametrize("chapter", grading.CHAPTERS)
+def test_exercise_and_solution_files_define_the_same_functions(chapter):
+    exercise = grading.load_module(grading.find_module_file(ROOT / "exercises", chapter))
+    solution = grading.load_module(grading.find_module_file(ROOT / "solutions", chapter))
+    public = lambda m: {n for n in vars(m) if callable(getattr(m, n)) and not n.startswith("_") and getattr(getattr(m, n), "__module__", "") == m.__name__}
+    assert public(exercise) == public(solution)
+
+
+def test_a_wrong_answer_fails_with_expected_and_got(tmp_path):
+    source = (ROOT / "solutions" / "ch01_maximum_entropy.py").read_text()
+    broken = source.replace("r_max + alpha * np.log", "r_max + 2 * alpha * np.log")
+    (tmp_path / "ch01_maximum_entropy.py").write_text(broken)
+    results = {r.name: r for r in grading.grade("ch01", tmp_path)}
+    assert results["soft_value"].status == grading.FAILED
+    assert "expected" in results["soft_value"].detail and "got" in results["soft_value"].detail
+    assert results["softmax_policy"].status == grading.PASSED
+
+
+def test_a_crashing_answer_is_one_line_not_a_traceback(tmp_path):
+    (tmp_path / "ch01_x.py").write_text(
+        "def softmax_policy(r, a):\n    return {}['missing']\n"
+        "def soft_value(r, a):\n    raise NotImplementedError\n"
+        "def gaussian_entropy(s):\n    raise NotImplementedError\n")
+    results = {r.name: r for r in grading.grade("ch01", tmp_path)}
+    assert results["softmax_policy"].status == grading.FAILED
+    assert results["softmax_policy"].detail.startswith("raised KeyError")
+    assert results["soft_value"].status == grading.NOT_ATTEMPTED
+
+
+def test_cli_exit_code_reflects_the_grade(capsys):
+    assert main(["grade", "ch01", "--target", str(ROOT / "solutions")]) == 0
+    assert main(["grade", "ch01", "--target", str(ROOT / "exercises")]) == 1
+    out = capsys.readouterr().out
+    assert "not attempted" in out and "Traceback" not in out
