@@ -1,0 +1,41 @@
+"""Plots used by the chapters: gridworld policies, and learning curves over seeds."""
+from __future__ import annotations
+
+import numpy as np
+
+ARROWS = {"up": (0, 1), "down": (0, -1), "left": (-1, 0), "right": (1, 0)}  # (dx, dy) in plot coordinates
+
+
+def plot_grid(ax, mdp, values, pi=None, title: str = "", cmap: str = "viridis", fmt: str = "{:.2f}"):
+    """Heatmap of per-state ``values`` on a GridMDP, with arrows whose length is pi(a|s)."""
+    grid = mdp.to_grid(values)
+    image = ax.imshow(grid, cmap=cmap)
+    rows, cols = mdp.shape
+    for r in range(rows):
+        for c in range(cols):
+            ch = mdp.layout[r][c]
+            if ch == "#":
+                ax.add_patch(__import__("matplotlib").patches.Rectangle((c - 0.5, r - 0.5), 1, 1, color="0.25"))
+            elif ch != ".":
+                ax.text(c, r, ch, ha="center", va="center", color="w", fontsize=12, weight="bold")
+    if pi is not None:
+        for s, (r, c) in enumerate(mdp.cells):
+            if mdp.terminal[s]:
+                continue
+            for a, (dx, dy) in enumerate(ARROWS.values()):
+                length = 0.42 * pi[s, a]
+                if length > 0.02:
+                    ax.arrow(c, r, dx * length, -dy * length, head_width=0.08, color="w", length_includes_head=True)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title)
+    return image
+
+
+def plot_learning_curves(ax, steps, returns, label: str | None = None, color=None):
+    """Mean over seeds with a band from the worst to the best seed.  returns: (n_seeds, n_points)"""
+    returns = np.asarray(returns, dtype=np.float64)
+    mean = returns.mean(axis=0)
+    (line,) = ax.plot(steps, mean, label=label, color=color)
+    ax.fill_between(steps, returns.min(axis=0), returns.max(axis=0), color=line.get_color(), alpha=0.2, lw=0)
+    return line
