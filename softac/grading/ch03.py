@@ -1,0 +1,44 @@
+"""Checks for exercises/ch03_temperature.py."""
+import math
+
+import numpy as np
+import torch
+
+from softac import temperature as K
+from softac.grading import Mismatch, exercise, expect_close
+
+
+@exercise("ch03", "temperature_loss")
+def check_temperature_loss(mod):
+    torch.manual_seed(0)
+    for target in (-6.0, 0.3):
+        log_pi = torch.randn(256) - 1.0
+        log_alpha = torch.tensor(-1.2, requires_grad=True)
+        got = mod.temperature_loss(log_alpha, log_pi, target)
+        expect_close(f"loss value (target {target})", got.detach(), -(log_alpha * (log_pi + target)).mean().detach())
+        got.backward()
+        expect_close(f"d loss / d log_alpha (target {target}) = H - H-bar", log_alpha.grad, (-log_pi).mean() - target, atol=1e-5)
+    log_pi = torch.randn(16, requires_grad=True)
+    mod.temperature_loss(torch.tensor(0.0, requires_grad=True), log_pi, -1.0).backward()
+    if log_pi.grad is not None and log_pi.grad.abs().sum() > 0:
+        raise Mismatch("the temperature loss must not send gradients into log_pi (detach it)", "no gradient", log_pi.grad)
+
+
+@exercise("ch03", "dual_step")
+def check_dual_step(mod):
+    for alpha, entropy, target, lr in ((0.5, 0.1, 0.3, 0.2), (0.5, 0.9, 0.3, 0.2), (0.05, 2.0, 0.3, 1.0)):
+        got = mod.dual_step(alpha, entropy, target, lr)
+        expect_close(f"dual_step(alpha={alpha}, H={entropy}, H-bar={target}, lr={lr})", got,
+                     K.dual_step(alpha, entropy, target, lr))
+
+
+@exercise("ch03", "alpha_by_bisection")
+def check_bisection(mod):
+    rng = np.random.default_rng(0)
+    for target in (0.2, 0.6, 1.0):
+        Q, w = rng.normal(size=(5, 4)) * 2, rng.dirichlet(np.ones(5))
+        got = mod.alpha_by_bisection(Q, w, target)
+        expect_close(f"alpha* for target {target}", got, K.alpha_for_entropy(Q, w, target), atol=1e-6, rtol=1e-5)
+    Q = np.array([[0.0, 1.0], [2.0, 0.0]])
+    expect_close("an inactive constraint (target 0) gives alpha = 0", mod.alpha_by_bisection(Q, np.array([0.5, 0.5]), 0.0), 0.0)
+    assert math.isfinite(K.alpha_for_entropy(Q, np.array([0.5, 0.5]), 0.5))
