@@ -1,0 +1,68 @@
+"""Chapter 4: a preallocated replay buffer.
+
+All fields of a transition live side by side in one (capacity, width) tensor, so a minibatch is a single
+index gather. ``terminated`` and ``truncated`` are stored separately: only termination stops bootstrapping.
+``next_obs`` is stored as given, so at a truncation it is the true final observation, not a reset one.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+
+class Batch(NamedTuple):
+    obs: torch.Tensor  # (B, obs_dim)
+    act: torch.Tensor  # (B, act_dim)
+    rew: torch.Tensor  # (B,)
+    next_obs: torch.Tensor  # (B, obs_dim)
+    terminated: torch.Tensor  # (B,) 1.0 where the episode ended in a terminal state
+    truncated: torch.Tensor  # (B,) 1.0 where a time limit cut it (still bootstrapped)
+
+
+class ReplayBuffer:
+    def __init__(self, obs_dim: int, act_dim: int, capacity: int, device="cpu"):
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self.obs_dim, self.act_dim, self.capacity = obs_dim, act_dim, int(capacity)
+        self.widths = (obs_dim, act_dim, 1, obs_dim, 1, 1)  # the order of Batch's fields
+        self.storage = torch.zeros(self.capacity, sum(self.widths), dtype=torch.float32, device=device)
+        self.size, self.position = 0, 0
+        self._row = np.zeros(sum(self.widths), dtype=np.float32)  # staging row: one host->device copy per add
+
+    def add(self, obs, act, rew: float, next_obs, terminated: bool, truncated: bool):
+        o, a = self.obs_dim, self.act_dim
+        row = self._row
+        row[:o] = obs
+        row[o:o + a] = act
+        row[o + a] = rew
+        row[o + a + 1:2 * o + a + 1] = next_obs
+        row[-2] = terminated
+        row[-1] = truncated
+        self.storage[self.position] = torch.from_numpy(row)
+        self.position = (self.position + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, batch_size: int) -> Batch:
+        if self.size == 0:
+            raise RuntimeError("cannot sample from an empty replay buffer")
+        index = torch.randint(0, self.size, (batch_size,), device=self.storage.device)
+        return self.split(self.storage[index])
+
+    def split(self, rows: torch.Tensor) -> Batch:
+        obs, act, rew, next_obs, terminated, truncated = rows.split(self.widths, dim=-1)
+        return Batch(obs, act, rew.squeeze(-1), next_obs, terminated.squeeze(-1), truncated.squeeze(-1))
+
+    def __len__(self) -> int:
+        return self.size
+
+    def state_dict(self) -> dict:
+        return {"storage": self.storage[: self.size].cpu(), "position": self.position, "capacity": self.capacity}
+
+    def load_state_dict(self, state: dict):
+        if state["capacity"] != self.capacity or state["storage"].shape[1] != self.storage.shape[1]:
+            raise ValueError("the saved buffer's capacity or widths differ from this buffer's")
+        self.size = state["storage"].shape[0]
+        self.storage[: self.size] = state["storage"].to(self.storage.device)
+        self.position = int(state["position"])

@@ -1,0 +1,256 @@
+"""Chapter 4: Soft Actor-Critic (Haarnoja et al. 2018, "SAC Algorithms and Applications").
+
+Twin soft Q-functions with clipped double-Q, no value network, a tanh-Gaussian actor, Polyak-averaged target
+critics and an automatically tuned temperature. ``SAC.update`` is the paper's algorithm box, in order:
+critic targets, critic step, actor step, temperature step, Polyak averaging.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+import torch
+
+from softac.buffer import Batch
+from softac.distributions import squashed_sample
+from softac.networks import Actor, EnsembleCritic
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """One hyperparameter set for every task: the SAC paper's (softlearning's MuJoCo defaults)."""
+
+    lr: float = 3e-4  # Adam, for actor, critics and temperature
+    batch_size: int = 256
+    buffer_size: int = 1_000_000
+    gamma: float = 0.99
+    tau: float = 0.005  # Polyak factor: target <- (1 - tau) target + tau online
+    hidden: tuple[int, ...] = (256, 256)
+    updates_per_step: int = 1  # gradient steps per environment step
+    random_steps: int = 5000  # uniform random actions before learning starts
+    init_alpha: float = 1.0
+    target_entropy: float | None = None  # None: -|A|, the paper's heuristic
+    n_critics: int = 2
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        problems = []
+        if not (0 < self.lr < 1):
+            problems.append(f"lr must lie in (0, 1), got {self.lr}")
+        if not (0 < self.gamma <= 1):
+            problems.append(f"gamma must lie in (0, 1], got {self.gamma}")
+        if not (0 < self.tau <= 1):
+            problems.append(f"tau must lie in (0, 1], got {self.tau}")
+        if self.batch_size < 1:
+            problems.append(f"batch_size must be >= 1, got {self.batch_size}")
+        if self.buffer_size < self.batch_size:
+            problems.append(f"buffer_size ({self.buffer_size}) must be at least batch_size ({self.batch_size})")
+        if not self.hidden or min(self.hidden) < 1:
+            problems.append(f"hidden must be a non-empty tuple of positive sizes, got {self.hidden}")
+        if self.updates_per_step < 1:
+            problems.append(f"updates_per_step must be >= 1, got {self.updates_per_step}")
+        if self.random_steps < 0:
+            problems.append(f"random_steps must be >= 0, got {self.random_steps}")
+        if not (self.init_alpha > 0 and math.isfinite(self.init_alpha)):
+            problems.append(f"init_alpha must be a finite positive number, got {self.init_alpha}")
+        if self.target_entropy is not None and not math.isfinite(self.target_entropy):
+            problems.append(f"target_entropy must be finite or None, got {self.target_entropy}")
+        if self.n_critics < 1:
+            problems.append(f"n_critics must be >= 1, got {self.n_critics}")
+        if problems:
+            raise ValueError("invalid SACConfig: " + "; ".join(problems))
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "SACConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = set(values) - known
+        if unknown:
+            raise ValueError(f"unknown SACConfig fields: {sorted(unknown)}")
+        return cls(**values)
+
+
+def action_bounds(action_space):
+    """(low, high) of a bounded Box action space as float32 arrays, or a clear error."""
+    from gymnasium import spaces
+
+    if not isinstance(action_space, spaces.Box):
+        raise TypeError(f"SAC needs a continuous Box action space, got {type(action_space).__name__} "
+                        f"({action_space}); for discrete actions see chapter 3's target entropy")
+    low, high = np.asarray(action_space.low, np.float64), np.asarray(action_space.high, np.float64)
+    if len(action_space.shape) != 1:
+        raise ValueError(f"SAC expects a 1-D action vector, got action shape {action_space.shape}")
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        raise ValueError(f"SAC squashes actions into [low, high], so the bounds must be finite; got {action_space}")
+    if np.any(high <= low):
+        raise ValueError(f"every action bound needs high > low; got low={low}, high={high}")
+    return low.astype(np.float32), high.astype(np.float32)
+
+
+def polyak_update(target: torch.nn.Module, online: torch.nn.Module, tau: float):
+    """target <- (1 - tau) * target + tau * online, in place.  (eq. polyak)"""
+    with torch.no_grad():
+        for p_target, p in zip(target.parameters(), online.parameters()):
+            p_target.lerp_(p, tau)
+
+
+class SAC:
+    """The agent. ``act`` picks actions; ``update`` does one gradient step on a batch."""
+
+    def __init__(self, obs_dim: int, action_low, action_high, config: SACConfig = SACConfig(),
+                 seed: int = 0, device: str | torch.device = "cpu"):
+        self.config, self.device = config, torch.device(device)
+        low, high = np.asarray(action_low, np.float32), np.asarray(action_high, np.float32)
+        self.obs_dim, self.act_dim = int(obs_dim), int(low.shape[0])
+        self.action_low, self.action_high = low, high
+        torch.manual_seed(seed)
+        hidden = config.hidden
+        self.actor = Actor(self.obs_dim, self.act_dim, hidden).to(self.device)
+        self.critic = EnsembleCritic(self.obs_dim, self.act_dim, hidden, config.n_critics).to(self.device)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)  # starts as an exact copy
+        self.log_alpha = torch.tensor(math.log(config.init_alpha), device=self.device, requires_grad=True)
+        self.target_entropy = -float(self.act_dim) if config.target_entropy is None else config.target_entropy
+        self.scale = torch.as_tensor((high - low) / 2, device=self.device)
+        self.center = torch.as_tensor((high + low) / 2, device=self.device)
+        adam = dict(lr=config.lr, fused=self.device.type in ("cpu", "cuda"))
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), **adam)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), **adam)  # one optimizer, both critics
+        self.alpha_optimizer = torch.optim.Adam([self.log_alpha], **adam)
+
+    @classmethod
+    def for_env(cls, env, config: SACConfig = SACConfig(), seed: int = 0, device="cpu") -> "SAC":
+        """Build an agent for a Gymnasium env, checking its spaces first."""
+        from gymnasium import spaces
+
+        low, high = action_bounds(env.action_space)
+        obs_space = env.observation_space
+        if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
+            raise TypeError(f"SAC expects a flat Box observation space, got {obs_space}")
+        return cls(obs_space.shape[0], low, high, config, seed, device)
+
+    # ------------------------------------------------------------------------------------- acting
+    def policy(self, obs: torch.Tensor, deterministic: bool = False):
+        """obs: (B, obs_dim) -> action in bounds (B, act_dim), log pi(action|obs) (B,)."""
+        mean, log_std = self.actor(obs)
+        return squashed_sample(mean, log_std, self.scale, self.center, deterministic)
+
+    @torch.inference_mode()
+    def act(self, obs, deterministic: bool = False) -> np.ndarray:
+        """One observation (obs_dim,) or a batch (B, obs_dim) -> action(s) as float32 numpy, in bounds.
+
+        deterministic=True returns center + scale * tanh(mean): the evaluation action."""
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.shape[-1:] != (self.obs_dim,) or obs.ndim > 2:
+            raise ValueError(f"expected an observation of shape ({self.obs_dim},) or (B, {self.obs_dim}), got {obs.shape}")
+        if not np.all(np.isfinite(obs)):
+            raise ValueError(f"observation contains nan or inf: {obs}")
+        obs_t = torch.from_numpy(obs).to(self.device)
+        action, _ = self.policy(obs_t.reshape(-1, self.obs_dim), deterministic)
+        return action.reshape(obs.shape[:-1] + (self.act_dim,)).cpu().numpy()
+
+    # ------------------------------------------------------------------------------------- learning
+    def soft_q_target(self, batch: Batch, alpha: torch.Tensor) -> torch.Tensor:
+        """y = r + gamma (1 - terminated) (min_j Q_target_j(s', a') - alpha log pi(a'|s')),  a' ~ pi(.|s')
+        with the *current* policy (there is no target policy).  (eq. soft-q-target)   -> (B,)
+
+        Truncated transitions bootstrap (the episode was cut, not ended); terminated ones do not, and the
+        entropy term sits inside the mask because a terminal state has no future actions."""
+        with torch.no_grad():
+            next_action, next_log_pi = self.policy(batch.next_obs)
+            next_q = self.critic_target(batch.next_obs, next_action).min(dim=0).values  # clipped double-Q
+            return batch.rew + self.config.gamma * (1.0 - batch.terminated) * (next_q - alpha * next_log_pi)
+
+    def critic_loss(self, batch: Batch, target: torch.Tensor):
+        """J_Q = E[ 1/2 (Q_j(s, a) - y)^2 ], summed over the critics j.  (eq. soft-q-loss)   -> loss, q (E, B)"""
+        q = self.critic(batch.obs, batch.act)
+        if target.shape != q.shape[1:]:  # a (B, 1) target against (B,) would broadcast to (B, B) silently
+            raise ValueError(f"soft Q target has shape {tuple(target.shape)}, expected {tuple(q.shape[1:])}")
+        return 0.5 * (q - target).pow(2).mean(dim=1).sum(), q
+
+    def policy_loss(self, obs: torch.Tensor, alpha: torch.Tensor):
+        """J_pi = E[ alpha log pi(a|s) - min_j Q_j(s, a) ], a = f(eps; s) reparameterised.  (eq. policy-loss)
+        -> loss, log pi (B,)"""
+        action, log_pi = self.policy(obs)
+        q_pi = self.critic(obs, action).min(dim=0).values
+        return (alpha * log_pi - q_pi).mean(), log_pi
+
+    def temperature_loss(self, log_pi: torch.Tensor):
+        """J(alpha) = E[ -log_alpha (log pi + H-bar) ], a batch mean.  (eq. log-temperature-loss)"""
+        return -(self.log_alpha * (log_pi.detach() + self.target_entropy)).mean()
+
+    def update(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """One SAC gradient step: the algorithm box. Returns detached scalar tensors (no host sync here)."""
+        alpha = self.log_alpha.exp().detach()
+
+        # 1. critic targets
+        target = self.soft_q_target(batch, alpha)
+
+        # 2. critic step
+        critic_loss, q = self.critic_loss(batch, target)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optimizer.step()
+
+        # 3. actor step; autograd.grad fills the actor's gradients only, leaving the critics untouched
+        policy_loss, log_pi = self.policy_loss(batch.obs, alpha)
+        actor_params = list(self.actor.parameters())
+        for p, g in zip(actor_params, torch.autograd.grad(policy_loss, actor_params)):
+            p.grad = g
+        self.actor_optimizer.step()
+
+        # 4. temperature step
+        temperature_loss = self.temperature_loss(log_pi)
+        self.alpha_optimizer.zero_grad(set_to_none=True)
+        temperature_loss.backward()
+        self.alpha_optimizer.step()
+
+        # 5. Polyak averaging of the target critics
+        polyak_update(self.critic_target, self.critic, self.config.tau)
+
+        return {"critic_loss": critic_loss.detach(), "policy_loss": policy_loss.detach(),
+                "temperature_loss": temperature_loss.detach(), "alpha": alpha,
+                "entropy": -log_pi.detach().mean(), "q_mean": q.detach().mean()}
+
+    @property
+    def alpha(self) -> float:
+        return float(self.log_alpha.detach().exp())
+
+    # ------------------------------------------------------------------------------------- saving
+    def state_dict(self) -> dict:
+        """Plain tensors and numbers only, so that loading never unpickles code."""
+        return {
+            "config": json.dumps(asdict(self.config)),
+            "obs_dim": self.obs_dim,
+            "action_low": torch.from_numpy(self.action_low),
+            "action_high": torch.from_numpy(self.action_high),
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "log_alpha": self.log_alpha.detach().clone(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "alpha_optimizer": self.alpha_optimizer.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict):
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        self.alpha_optimizer.load_state_dict(state["alpha_optimizer"])
+
+    def save(self, path):
+        torch.save(self.state_dict(), path)
+
+    @classmethod
+    def load(cls, path, device="cpu") -> "SAC":
+        state = torch.load(path, map_location=device, weights_only=True)  # no arbitrary code on load
+        config = SACConfig.from_dict(json.loads(state["config"]))
+        agent = cls(state["obs_dim"], state["action_low"].numpy(), state["action_high"].numpy(), config, device=device)
+        agent.load_state_dict(state)
+        return agent

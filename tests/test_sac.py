@@ -1,0 +1,360 @@
+"""Contracts of continuous SAC, each a known way implementations break silently."""
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from torch.distributions import AffineTransform, Normal, TanhTransform, TransformedDistribution
+
+from softac.buffer import Batch, ReplayBuffer
+from softac.distributions import log_one_minus_tanh_sq, squashed_log_prob, squashed_sample
+from softac.sac import SAC, SACConfig, polyak_update
+from softac.train import NonFiniteError, evaluate, train
+
+SMALL = SACConfig(hidden=(32, 32), batch_size=16, buffer_size=1000, random_steps=50)
+
+
+def make_agent(obs_dim=3, low=(-1.0, -2.0), high=(1.0, 3.0), config=SMALL, seed=0):
+    return SAC(obs_dim, np.array(low), np.array(high), config, seed=seed)
+
+
+def make_batch(agent, B=16, terminated=0.0, truncated=0.0, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    act = agent.center + agent.scale * (2 * torch.rand(B, agent.act_dim, generator=g) - 1)
+    return Batch(torch.randn(B, agent.obs_dim, generator=g), act, torch.randn(B, generator=g),
+                 torch.randn(B, agent.obs_dim, generator=g), torch.full((B,), terminated), torch.full((B,), truncated))
+
+
+# ------------------------------------------------------------------ the tanh-Gaussian
+@pytest.mark.parametrize("low,high", [((-1.0, -1.0), (1.0, 1.0)), ((0.0, -2.0), (5.0, 3.0))])
+def test_log_prob_matches_torch_distributions(low, high):
+    torch.manual_seed(0)
+    low, high = torch.tensor(low), torch.tensor(high)
+    scale, center = (high - low) / 2, (high + low) / 2
+    mean, log_std = torch.randn(500, 2) * 0.5, torch.randn(500, 2) * 0.3 - 0.5
+    action, log_prob = squashed_sample(mean, log_std, scale, center)
+    reference = TransformedDistribution(Normal(mean, log_std.exp()), [TanhTransform(), AffineTransform(center, scale)])
+    expected = reference.log_prob(action).sum(-1)
+    ok = (action - low).min(-1).values.gt(1e-3) & (high - action).min(-1).values.gt(1e-3)  # where atanh is stable
+    assert ok.float().mean() > 0.9
+    torch.testing.assert_close(log_prob[ok], expected[ok], atol=2e-3, rtol=1e-4)
+    assert torch.all(action >= low) and torch.all(action <= high)
+
+
+def test_log_prob_is_finite_for_saturated_actions():
+    u = torch.tensor([0.0, 5.0, 20.0, -50.0, 200.0])
+    stable = log_one_minus_tanh_sq(u)
+    naive = torch.log(1 - torch.tanh(u) ** 2)
+    assert torch.isinf(naive[2:]).all() and torch.isfinite(stable).all()
+    exact = torch.log(1 - torch.tanh(u[:2].double()) ** 2).float()  # float64 is accurate where it is finite
+    torch.testing.assert_close(stable[:2], exact)
+    torch.testing.assert_close(stable[2:], 2 * (math.log(2) - u[2:].abs()), rtol=1e-6, atol=1e-6)  # the asymptote
+    mean = torch.tensor([[30.0, -30.0]])
+    _, log_prob = squashed_sample(mean, torch.full((1, 2), -3.0), torch.ones(2), torch.zeros(2))
+    assert torch.isfinite(log_prob).all()
+
+
+def test_sample_gradients_flow_through_mean_and_log_std():
+    mean = torch.zeros(4, 2, requires_grad=True)
+    log_std = torch.zeros(4, 2, requires_grad=True)
+    action, log_prob = squashed_sample(mean, log_std, torch.ones(2), torch.zeros(2))
+    (action.sum() + log_prob.sum()).backward()
+    assert mean.grad.abs().sum() > 0 and log_std.grad.abs().sum() > 0
+
+
+def test_squashed_log_prob_inverts_the_sample():
+    mean, log_std = torch.randn(64, 2) * 0.3, torch.full((64, 2), -1.0)
+    scale, center = torch.tensor([2.5, 1.0]), torch.tensor([2.5, 0.0])
+    action, log_prob = squashed_sample(mean, log_std, scale, center)
+    torch.testing.assert_close(squashed_log_prob(action, mean, log_std, scale, center), log_prob, atol=1e-3, rtol=1e-4)
+
+
+def test_evaluation_action_is_tanh_of_mean_rescaled():
+    agent = make_agent()
+    obs = np.random.default_rng(0).normal(size=(5, 3)).astype(np.float32)
+    with torch.no_grad():
+        mean, _ = agent.actor(torch.from_numpy(obs))
+    expected = agent.center + agent.scale * torch.tanh(mean)
+    np.testing.assert_allclose(agent.act(obs, deterministic=True), expected.numpy(), rtol=1e-6)
+    stochastic = agent.act(obs)
+    assert not np.allclose(stochastic, expected.numpy())
+    assert np.all(stochastic >= agent.action_low) and np.all(stochastic <= agent.action_high)
+
+
+def test_log_std_is_clamped_to_its_documented_range():
+    agent = make_agent()
+    with torch.no_grad():
+        agent.actor.net[-1].bias.fill_(100.0)
+        _, log_std = agent.actor(torch.zeros(1, 3))
+    assert log_std.max().item() == 2.0
+
+
+# ------------------------------------------------------------------ critics and targets
+def test_critic_outputs_have_shape_E_by_B_and_the_members_differ():
+    agent = make_agent()
+    batch = make_batch(agent, B=16)
+    q = agent.critic(batch.obs, batch.act)
+    assert q.shape == (2, 16)
+    assert not torch.allclose(q[0], q[1])
+    assert agent.soft_q_target(batch, torch.tensor(0.5)).shape == (16,)
+
+
+def test_ensemble_member_equals_its_own_mlp():
+    agent = make_agent()
+    batch = make_batch(agent)
+    x = torch.cat([batch.obs, batch.act], -1)
+    for j in range(2):
+        h = x
+        for i, layer in enumerate(agent.critic.layers):
+            h = h @ layer.weight[j] + layer.bias[j]
+            h = torch.relu(h) if i < len(agent.critic.layers) - 1 else h
+        torch.testing.assert_close(agent.critic(batch.obs, batch.act)[j], h.squeeze(-1))
+
+
+def test_a_B_by_1_target_is_rejected_not_broadcast():
+    agent = make_agent()
+    batch = make_batch(agent)
+    with pytest.raises(ValueError, match="shape"):
+        agent.critic_loss(batch, torch.zeros(16, 1))
+
+
+def _manual_target(agent, batch, alpha, seed):
+    torch.manual_seed(seed)
+    next_action, next_log_pi = agent.policy(batch.next_obs)
+    next_q = agent.critic_target(batch.next_obs, next_action).min(0).values
+    return next_q, next_log_pi
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.7])
+def test_termination_does_not_bootstrap_and_its_mask_covers_the_entropy_term(alpha):
+    agent = make_agent()
+    batch = make_batch(agent, terminated=1.0)
+    with torch.no_grad():
+        target = agent.soft_q_target(batch, torch.tensor(alpha))
+    torch.testing.assert_close(target, batch.rew)
+
+
+def test_truncation_bootstraps_with_the_entropy_term():
+    agent = make_agent()
+    alpha, batch = torch.tensor(0.7), make_batch(agent, truncated=1.0)
+    torch.manual_seed(3)
+    with torch.no_grad():
+        target = agent.soft_q_target(batch, alpha)
+        next_q, next_log_pi = _manual_target(agent, batch, alpha, seed=3)
+    torch.testing.assert_close(target, batch.rew + agent.config.gamma * (next_q - alpha * next_log_pi))
+    assert not torch.allclose(target, batch.rew)
+
+
+def test_next_action_comes_from_the_current_policy():
+    agent = make_agent()
+    batch, alpha = make_batch(agent), torch.tensor(0.2)
+    assert not hasattr(agent, "actor_target")
+    torch.manual_seed(1)
+    before = agent.soft_q_target(batch, alpha)
+    with torch.no_grad():
+        agent.actor.net[-1].bias.add_(0.5)  # change the online policy only
+    torch.manual_seed(1)
+    assert not torch.allclose(agent.soft_q_target(batch, alpha), before)
+
+
+def test_target_uses_the_minimum_of_the_twin_target_critics():
+    agent = make_agent()
+    batch, alpha = make_batch(agent), torch.tensor(0.0)
+    torch.manual_seed(4)
+    target = agent.soft_q_target(batch, alpha)
+    torch.manual_seed(4)
+    with torch.no_grad():
+        next_action, _ = agent.policy(batch.next_obs)
+        both = agent.critic_target(batch.next_obs, next_action)
+    torch.testing.assert_close(target, batch.rew + agent.config.gamma * both.min(0).values)
+    assert not torch.allclose(target, batch.rew + agent.config.gamma * both.mean(0))
+
+
+def test_actor_loss_uses_the_minimum_of_the_twin_critics():
+    agent = make_agent()
+    obs, alpha = make_batch(agent).obs, torch.tensor(0.3)
+    torch.manual_seed(5)
+    loss, log_pi = agent.policy_loss(obs, alpha)
+    torch.manual_seed(5)
+    with torch.no_grad():
+        action, log_pi2 = agent.policy(obs)
+        both = agent.critic(obs, action)
+    torch.testing.assert_close(loss, (alpha * log_pi2 - both.min(0).values).mean())
+    assert not torch.allclose(loss, (alpha * log_pi2 - both.mean(0)).mean())
+
+
+def test_policy_loss_does_not_change_the_critics():
+    agent = make_agent()
+    before = [p.clone() for p in agent.critic.parameters()]
+    agent.actor_optimizer.zero_grad()
+    # a full update changes the critic through its own loss; check that the actor step adds nothing to it
+    batch = make_batch(agent)
+    loss, _ = agent.policy_loss(batch.obs, torch.tensor(0.1))
+    actor_params = list(agent.actor.parameters())
+    torch.autograd.grad(loss, actor_params)
+    assert all(p.grad is None for p in agent.critic.parameters())
+    assert all(torch.equal(a, b) for a, b in zip(before, agent.critic.parameters()))
+
+
+def test_targets_start_as_exact_copies_and_one_polyak_step_moves_them_by_tau():
+    agent = make_agent()
+    for p, p_target in zip(agent.critic.parameters(), agent.critic_target.parameters()):
+        assert torch.equal(p, p_target) and p.data_ptr() != p_target.data_ptr()
+    with torch.no_grad():
+        for p in agent.critic.parameters():
+            p.add_(torch.randn_like(p))
+    old_target = [p.clone() for p in agent.critic_target.parameters()]
+    polyak_update(agent.critic_target, agent.critic, tau=0.005)
+    for p, p_old, p_target in zip(agent.critic.parameters(), old_target, agent.critic_target.parameters()):
+        torch.testing.assert_close(p_target, 0.995 * p_old + 0.005 * p)
+
+
+def test_update_moves_the_target_by_tau_towards_the_updated_critic():
+    agent = make_agent()
+    old_target = [p.clone() for p in agent.critic_target.parameters()]
+    agent.update(make_batch(agent))
+    for p, p_old, p_target in zip(agent.critic.parameters(), old_target, agent.critic_target.parameters()):
+        torch.testing.assert_close(p_target, (1 - agent.config.tau) * p_old + agent.config.tau * p)
+
+
+@pytest.mark.parametrize("target_entropy,direction", [(-10.0, -1), (10.0, +1)])
+def test_temperature_moves_the_right_way(target_entropy, direction):
+    # entropy far above a low target: alpha falls; below a high target: alpha rises
+    agent = make_agent(config=SACConfig(hidden=(32, 32), batch_size=16, buffer_size=1000, target_entropy=target_entropy))
+    before = agent.alpha
+    agent.update(make_batch(agent))
+    assert math.copysign(1, agent.alpha - before) == direction
+
+
+def test_temperature_loss_is_a_batch_mean():
+    agent = make_agent()
+    log_pi = torch.randn(16)
+    one = agent.temperature_loss(log_pi)
+    twice = agent.temperature_loss(torch.cat([log_pi, log_pi]))
+    torch.testing.assert_close(one, twice)
+
+
+def test_default_target_entropy_is_minus_action_dim():
+    assert make_agent(low=(-1,) * 4, high=(1,) * 4, config=SACConfig(buffer_size=1000)).target_entropy == -4.0
+
+
+# ------------------------------------------------------------------ buffer
+def test_buffer_keeps_termination_truncation_and_the_true_final_observation():
+    env = gym.make("Pendulum-v1", max_episode_steps=20)
+    buffer = ReplayBuffer(3, 1, 100)
+    obs, _ = env.reset(seed=0)
+    for t in range(20):
+        next_obs, r, terminated, truncated, _ = env.step(np.array([0.5], np.float32))
+        buffer.add(obs, [0.5], r, next_obs, terminated, truncated)
+        obs = next_obs
+    reset_obs, _ = env.reset(seed=1)
+    last = buffer.split(buffer.storage[19:20])
+    assert last.truncated.item() == 1.0 and last.terminated.item() == 0.0
+    np.testing.assert_allclose(last.next_obs[0].numpy(), obs, rtol=1e-6)
+    assert not np.allclose(last.next_obs[0].numpy(), reset_obs)
+
+
+def test_buffer_wraps_around_and_samples_stored_rows_only():
+    buffer = ReplayBuffer(2, 1, capacity=5)
+    for i in range(8):
+        buffer.add([i, i], [i], float(i), [i + 1, i + 1], False, False)
+    assert len(buffer) == 5
+    rewards = set(buffer.sample(200).rew.tolist())
+    assert rewards == {3.0, 4.0, 5.0, 6.0, 7.0}
+
+
+# ------------------------------------------------------------------ reproducibility and saving
+def test_same_seed_gives_identical_runs_and_a_different_seed_does_not():
+    kwargs = dict(env_id="Pendulum-v1", steps=300, out=None, config=SMALL, eval_every=150, eval_episodes=2, progress=False)
+    a, b, c = train(seed=1, **kwargs), train(seed=1, **kwargs), train(seed=2, **kwargs)
+    assert [r["return_mean"] for r in a["eval"]] == [r["return_mean"] for r in b["eval"]]
+    for p, q in zip(a["agent"].actor.parameters(), b["agent"].actor.parameters()):
+        assert torch.equal(p, q)
+    assert [r["return_mean"] for r in a["eval"]] != [r["return_mean"] for r in c["eval"]]
+
+
+def test_save_load_round_trips_to_identical_actions(tmp_path):
+    agent = make_agent()
+    for _ in range(3):
+        agent.update(make_batch(agent))
+    agent.save(tmp_path / "agent.pt")
+    loaded = SAC.load(tmp_path / "agent.pt")
+    obs = np.random.default_rng(0).normal(size=(7, 3)).astype(np.float32)
+    np.testing.assert_array_equal(agent.act(obs, deterministic=True), loaded.act(obs, deterministic=True))
+    torch.manual_seed(9)
+    a = agent.act(obs)
+    torch.manual_seed(9)
+    np.testing.assert_array_equal(a, loaded.act(obs))
+    assert loaded.alpha == agent.alpha and loaded.config == agent.config
+    # and training continues identically from both
+    torch.manual_seed(3)
+    agent.update(make_batch(agent, seed=5))
+    torch.manual_seed(3)
+    loaded.update(make_batch(loaded, seed=5))
+    for p, q in zip(agent.critic.parameters(), loaded.critic.parameters()):
+        assert torch.equal(p, q)
+
+
+def test_checkpoints_load_with_weights_only(tmp_path):
+    agent = make_agent()
+    agent.save(tmp_path / "agent.pt")
+    torch.load(tmp_path / "agent.pt", weights_only=True)  # raises if anything but tensors/containers is inside
+
+
+# ------------------------------------------------------------------ bad input
+def test_discrete_and_unbounded_action_spaces_are_clear_errors():
+    with pytest.raises(TypeError, match="Box"):
+        SAC.for_env(gym.make("CartPole-v1"))
+    env = gym.make("Pendulum-v1")
+    env.action_space = gym.spaces.Box(-np.inf, np.inf, (1,))
+    with pytest.raises(ValueError, match="finite"):
+        SAC.for_env(env)
+
+
+@pytest.mark.parametrize("bad", [dict(lr=0), dict(gamma=1.5), dict(tau=0), dict(batch_size=0),
+                                 dict(buffer_size=10, batch_size=256), dict(hidden=()), dict(init_alpha=-1.0),
+                                 dict(random_steps=-1), dict(target_entropy=float("nan"))])
+def test_invalid_config_is_a_clear_error(bad):
+    with pytest.raises(ValueError, match="invalid SACConfig"):
+        SACConfig(**bad)
+
+
+def test_mismatched_or_nonfinite_observations_are_clear_errors():
+    agent = make_agent()
+    with pytest.raises(ValueError, match="shape"):
+        agent.act(np.zeros(4))
+    with pytest.raises(ValueError, match="nan"):
+        agent.act(np.array([0.0, np.nan, 0.0]))
+
+
+class NanAfter(gym.Wrapper):
+    def __init__(self, env, step, field):
+        super().__init__(env)
+        self.nan_step, self.field, self.t = step, field, 0
+
+    def step(self, action):
+        obs, r, te, tr, info = self.env.step(action)
+        self.t += 1
+        if self.t == self.nan_step:
+            obs, r = (obs * np.nan, r) if self.field == "observation" else (obs, float("inf"))
+        return obs, r, te, tr, info
+
+
+@pytest.mark.parametrize("field", ["observation", "reward"])
+def test_nonfinite_environment_output_names_the_step_and_keeps_the_progress(tmp_path, field):
+    gym.register(f"NanPendulum-{field}-v0", lambda: NanAfter(gym.make("Pendulum-v1"), 120, field))
+    with pytest.raises(NonFiniteError, match=f"step 120: {field}") as err:
+        train(f"NanPendulum-{field}-v0", steps=200, out=tmp_path, config=SMALL, eval_every=1000, progress=False)
+    assert "saved" in str(err.value) and SAC.load(tmp_path / "checkpoint_before_error.pt").obs_dim == 3
+
+
+def test_training_writes_its_logs(tmp_path):
+    train("Pendulum-v1", steps=400, out=tmp_path, config=SMALL, eval_every=200, eval_episodes=2, log_every=100, progress=False)
+    import csv
+    rows = list(csv.DictReader((tmp_path / "eval.csv").open()))
+    assert [int(r["step"]) for r in rows] == [200, 400] and "return_mean" in rows[0]
+    train_rows = list(csv.DictReader((tmp_path / "train.csv").open()))
+    assert {"critic_loss", "policy_loss", "alpha", "entropy"} <= set(train_rows[0])
+    for name in ("learning_curve.png", "checkpoint.pt", "config.json"):
+        assert (tmp_path / name).stat().st_size > 0
