@@ -39,3 +39,25 @@ def plot_learning_curves(ax, steps, returns, label: str | None = None, color=Non
     (line,) = ax.plot(steps, mean, label=label, color=color)
     ax.fill_between(steps, returns.min(axis=0), returns.max(axis=0), color=line.get_color(), alpha=0.2, lw=0)
     return line
+
+
+def read_csv(path) -> dict[str, np.ndarray]:
+    """A CSV of numbers as {column: array} (empty dict for a missing or empty file)."""
+    import csv
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.exists():
+        return {}
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]} if rows else {}
+
+
+def by_seed(table: dict[str, np.ndarray], value: str = "return_mean"):
+    """Reshape long-format results (step, seed, value) into steps (T,) and values (n_seeds, T), keeping the
+    steps every seed has reached."""
+    seeds = np.unique(table["seed"])
+    common = sorted(set.intersection(*(set(table["step"][table["seed"] == s]) for s in seeds)))
+    values = np.array([[table[value][(table["seed"] == s) & (table["step"] == t)][0] for t in common] for s in seeds])
+    return np.array(common), values, seeds

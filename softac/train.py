@@ -139,21 +139,13 @@ def train(env_id: str = "Pendulum-v1", steps: int = 20_000, seed: int = 0, out: 
 
 
 def _plot_run(out: Path, env_id: str):
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: leaves the caller's backend (e.g. a notebook's) alone
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from softac.plotting import read_csv
 
-    def read(name):
-        path = out / name
-        if not path.exists():
-            return {}
-        with path.open() as f:
-            rows = list(csv.DictReader(f))
-        return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]} if rows else {}
-
-    ev, tr = read("eval.csv"), read("train.csv")
-    fig, ax = plt.subplots(1, 3, figsize=(13, 3.5))
+    ev, tr = read_csv(out / "eval.csv"), read_csv(out / "train.csv")
+    fig = Figure(figsize=(13, 3.5))
+    ax = fig.subplots(1, 3)
     if ev:
         ax[0].plot(ev["step"], ev["return_mean"], marker="o")
         ax[0].fill_between(ev["step"], ev["return_min"], ev["return_max"], alpha=0.2)
@@ -165,4 +157,3 @@ def _plot_run(out: Path, env_id: str):
     ax[2].set(xlabel="environment step", ylabel=r"$-\log\pi$ (batch mean)", title="policy entropy")
     fig.tight_layout()
     fig.savefig(out / "learning_curve.png", dpi=110)
-    plt.close(fig)

@@ -57,3 +57,14 @@ def test_cli_exit_code_reflects_the_grade(capsys):
     assert main(["grade", "ch01", "--target", str(ROOT / "exercises")]) == 1
     out = capsys.readouterr().out
     assert "not attempted" in out and "Traceback" not in out
+
+
+def test_bug_hunt_checker_tells_fixed_from_unfixed(tmp_path):
+    unfixed = (ROOT / "exercises" / "ch04_continuous_sac.py").read_text().replace("FIXED = False", "FIXED = True")
+    (tmp_path / "ch04_continuous_sac.py").write_text(unfixed)
+    results = {r.name: r for r in grading.grade("ch04", tmp_path)}
+    assert results["find_the_silent_bug"].status == grading.FAILED
+    fixed = unfixed.replace("(1 - done)", "(1 - batch.terminated)")
+    (tmp_path / "ch04_continuous_sac.py").write_text(fixed)
+    results = {r.name: r for r in grading.grade("ch04", tmp_path)}
+    assert results["find_the_silent_bug"].status == grading.PASSED

@@ -1,0 +1,42 @@
+"""Chapter 4 exercises. Fill in each TODO, then grade your work with:  softac grade ch04"""
+import math
+
+import torch
+import torch.nn.functional as F
+
+
+def tanh_gaussian_log_prob(u, mean, log_std, scale):
+    """log pi(a|s) for a = center + scale * tanh(u), u ~ N(mean, exp(log_std)^2).  u, mean, log_std: (B, A) -> (B,)"""
+    # TODO: eq. (tanh-log-prob): the Gaussian log-density of u, minus sum log(1 - tanh(u)^2), minus sum log(scale).
+    # Compute log(1 - tanh(u)^2) without tanh (it must stay finite for u = 40): use softplus.
+    raise NotImplementedError
+
+
+def soft_q_target(rew, terminated, next_q1, next_q2, next_log_pi, gamma, alpha):
+    """The critic target y = r + gamma (1 - terminated) (min(Q1', Q2') - alpha log pi(a'|s')).  All (B,)."""
+    # TODO: eq. (soft-q-target). Which terms belong inside the (1 - terminated) mask?
+    raise NotImplementedError
+
+
+def actor_loss(log_pi, q1, q2, alpha):
+    """The policy loss E[alpha log pi(a|s) - min(Q1(s,a), Q2(s,a))], a batch mean."""
+    # TODO: eq. (policy-loss).
+    raise NotImplementedError
+
+
+# Find the silent bug. The function below runs, returns a plausible loss, and SAC even learns with it on
+# Pendulum - yet it is wrong in one line, in one of the ways listed in chapter 4's "contracts". Find it,
+# fix it, then set FIXED = True so the grader checks your fix against softac.
+FIXED = False
+
+
+def critic_loss(agent, batch):
+    """The soft Q loss of a softac SAC agent on a batch."""
+    alpha = agent.log_alpha.exp().detach()
+    with torch.no_grad():
+        next_action, next_log_pi = agent.policy(batch.next_obs)
+        next_q = agent.critic_target(batch.next_obs, next_action).min(dim=0).values
+        done = torch.maximum(batch.terminated, batch.truncated)
+        target = batch.rew + agent.config.gamma * (1 - done) * (next_q - alpha * next_log_pi)
+    q = agent.critic(batch.obs, batch.act)
+    return 0.5 * (q - target).pow(2).mean(dim=1).sum()

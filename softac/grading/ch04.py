@@ -1,0 +1,63 @@
+"""Checks for exercises/ch04_continuous_sac.py, against softac's SAC."""
+import numpy as np
+import torch
+
+from softac.buffer import Batch
+from softac.distributions import squashed_sample
+from softac.grading import Mismatch, exercise, expect_close
+from softac.sac import SAC, SACConfig
+
+
+@exercise("ch04", "tanh_gaussian_log_prob")
+def check_log_prob(mod):
+    torch.manual_seed(0)
+    mean, log_std = torch.randn(6, 2), torch.randn(6, 2) * 0.5
+    scale, center = torch.tensor([2.5, 1.0]), torch.tensor([2.5, 0.0])  # bounds [0, 5] x [-1, 1]
+    noise = torch.randn(6, 2)
+    noise[0] = torch.tensor([40.0, -40.0])  # saturated: tanh(u) rounds to +-1 in float32
+    u = mean + log_std.exp() * noise
+    got = mod.tanh_gaussian_log_prob(u, mean, log_std, scale)
+    # the reference: softac's sampler, fed the same noise
+    torch.manual_seed(0)
+    expected = (torch.distributions.Normal(mean, log_std.exp()).log_prob(u).sum(-1)
+                - 2 * (np.log(2) - u - torch.nn.functional.softplus(-2 * u)).sum(-1) - torch.log(scale).sum())
+    expect_close("log pi(a|s) including the tanh and rescaling corrections", got, expected, atol=1e-4, rtol=1e-5)
+    if not torch.isfinite(got).all():
+        raise Mismatch("log-prob of a saturated action", "finite", got)
+
+
+@exercise("ch04", "soft_q_target")
+def check_target(mod):
+    g = torch.Generator().manual_seed(1)
+    rew, next_q1, next_q2, next_log_pi = (torch.randn(8, generator=g) for _ in range(4))
+    terminated = torch.tensor([0, 1, 0, 1, 0, 0, 1, 0], dtype=torch.float32)
+    gamma, alpha = 0.99, torch.tensor(0.3)
+    got = mod.soft_q_target(rew, terminated, next_q1, next_q2, next_log_pi, gamma, alpha)
+    expected = rew + gamma * (1 - terminated) * (torch.minimum(next_q1, next_q2) - alpha * next_log_pi)
+    expect_close("y = r + gamma (1 - terminated) (min Q' - alpha log pi')", got, expected, atol=1e-6)
+
+
+@exercise("ch04", "actor_loss")
+def check_actor_loss(mod):
+    g = torch.Generator().manual_seed(2)
+    log_pi, q1, q2 = (torch.randn(32, generator=g) for _ in range(3))
+    got = mod.actor_loss(log_pi, q1, q2, torch.tensor(0.2))
+    expect_close("E[alpha log pi - min(Q1, Q2)]", got, (0.2 * log_pi - torch.minimum(q1, q2)).mean(), atol=1e-6)
+
+
+@exercise("ch04", "find_the_silent_bug")
+def check_bug(mod):
+    if not getattr(mod, "FIXED", False):
+        raise NotImplementedError  # the reader has not claimed a fix yet
+    agent = SAC(3, np.array([-1.0]), np.array([1.0]), SACConfig(hidden=(16, 16), batch_size=8, buffer_size=100))
+    g = torch.Generator().manual_seed(3)
+    B = 8
+    batch = Batch(torch.randn(B, 3, generator=g), torch.rand(B, 1, generator=g) * 2 - 1, torch.randn(B, generator=g),
+                  torch.randn(B, 3, generator=g), torch.tensor([0, 1, 0, 0, 1, 0, 0, 0.0]),
+                  torch.tensor([0, 0, 1, 1, 0, 0, 0, 1.0]))
+    torch.manual_seed(4)
+    got = mod.critic_loss(agent, batch)
+    torch.manual_seed(4)
+    alpha = agent.log_alpha.exp().detach()
+    expected, _ = agent.critic_loss(batch, agent.soft_q_target(batch, alpha))
+    expect_close("the critic loss on a batch with terminated and truncated transitions", got.detach(), expected.detach(), atol=1e-5)

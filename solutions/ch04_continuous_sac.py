@@ -1,0 +1,38 @@
+"""Chapter 4 exercises, completed. Grade with: softac grade ch04 --target solutions"""
+import math
+
+import torch
+import torch.nn.functional as F
+
+
+def tanh_gaussian_log_prob(u, mean, log_std, scale):
+    """log pi(a|s) for a = center + scale * tanh(u), u ~ N(mean, exp(log_std)^2).  u, mean, log_std: (B, A) -> (B,)"""
+    noise = (u - mean) / log_std.exp()
+    gaussian = (-0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+    log_one_minus_tanh_sq = 2 * (math.log(2) - u - F.softplus(-2 * u))  # stable for saturated u
+    return gaussian - log_one_minus_tanh_sq.sum(-1) - torch.log(scale).sum()
+
+
+def soft_q_target(rew, terminated, next_q1, next_q2, next_log_pi, gamma, alpha):
+    """The critic target y = r + gamma (1 - terminated) (min(Q1', Q2') - alpha log pi(a'|s')).  All (B,)."""
+    return rew + gamma * (1 - terminated) * (torch.minimum(next_q1, next_q2) - alpha * next_log_pi)
+
+
+def actor_loss(log_pi, q1, q2, alpha):
+    """The policy loss E[alpha log pi(a|s) - min(Q1(s,a), Q2(s,a))], a batch mean."""
+    return (alpha * log_pi - torch.minimum(q1, q2)).mean()
+
+
+FIXED = True
+
+
+def critic_loss(agent, batch):
+    """The soft Q loss of a softac SAC agent on a batch (see the exercise file for the bug hunt)."""
+    alpha = agent.log_alpha.exp().detach()
+    with torch.no_grad():
+        next_action, next_log_pi = agent.policy(batch.next_obs)
+        next_q = agent.critic_target(batch.next_obs, next_action).min(dim=0).values
+        # fixed: only termination stops bootstrapping; a truncated episode still has a future
+        target = batch.rew + agent.config.gamma * (1 - batch.terminated) * (next_q - alpha * next_log_pi)
+    q = agent.critic(batch.obs, batch.act)
+    return 0.5 * (q - target).pow(2).mean(dim=1).sum()
