@@ -3,7 +3,8 @@ import os
 
 os.environ.setdefault("SOFTAC_QUICK", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
-# Tests and notebooks run in parallel (pytest -n 2 on 2 cores): one thread each, since OpenMP threads
-# contending for the same cores slow torch down many times over.
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("MKL_NUM_THREADS", "1")
+# Under `pytest -n 2` two workers share 2 cores: one thread each, since OpenMP threads contending for the
+# same cores slow torch down many times over.
+if "PYTEST_XDIST_WORKER" in os.environ:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ.setdefault("MKL_NUM_THREADS", "1")

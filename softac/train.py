@@ -52,6 +52,70 @@ def _write_row(path: Path, row: dict):
         writer.writerow(row)
 
 
+class Trainer:
+    """SAC's interaction loop as an object, so that it can be advanced in chunks (benchmarks interleave it
+    with other learners; the robot chapter runs it beside a sampler). ``train`` below is the usual entry."""
+
+    def __init__(self, env_id: str, seed: int = 0, config: SACConfig = SACConfig(), device: str = "cpu",
+                 env_kwargs: dict | None = None, capacity: int | None = None):
+        self.env_id, self.seed, self.config = env_id, seed, config
+        self.env = gym.make(env_id, **(env_kwargs or {}))
+        self.agent = SAC.for_env(self.env, config, seed=seed, device=device)  # checks the spaces before any work
+        capacity = config.buffer_size if capacity is None else min(config.buffer_size, capacity)
+        self.buffer = ReplayBuffer(self.agent.obs_dim, self.agent.act_dim, capacity, device=device)
+        self.env.action_space.seed(seed)
+        self.obs, _ = self.env.reset(seed=seed)
+        check_finite(0, observation=self.obs)
+        self.step_count, self.episode_return, self.episode_returns, self.stats = 0, 0.0, [], None
+
+    def step(self):
+        """One environment step, then (after the random phase) ``updates_per_step`` gradient steps."""
+        config, self.step_count = self.config, self.step_count + 1
+        step = self.step_count
+        # 1. act: uniform random actions first, then the stochastic policy
+        action = self.env.action_space.sample() if step <= config.random_steps else self.agent.act(self.obs)
+        # 2. step the environment and check what comes back
+        next_obs, reward, terminated, truncated, _ = self.env.step(action)
+        check_finite(step, observation=next_obs, reward=reward)
+        # 3. store: next_obs is the true final observation even when the episode was truncated
+        self.buffer.add(self.obs, action, reward, next_obs, terminated, truncated)
+        self.episode_return += float(reward)
+        self.obs = next_obs
+        if terminated or truncated:
+            self.episode_returns.append(self.episode_return)
+            self.episode_return = 0.0
+            self.obs, _ = self.env.reset()
+            check_finite(step, observation=self.obs)
+        # 4. learn: one gradient step per environment step once the random phase is over
+        if step > config.random_steps and len(self.buffer) >= config.batch_size:
+            for _ in range(config.updates_per_step):
+                self.stats = self.agent.update(self.buffer.sample(config.batch_size))
+
+    @property
+    def learning(self) -> bool:
+        return self.stats is not None
+
+    def save(self, path):
+        """Agent, replay buffer, counters and random states: everything to continue this run later.
+        (The environment's internal state is not saved: a resumed run starts a fresh episode.)"""
+        torch.save({"agent": self.agent.state_dict(), "buffer": self.buffer.state_dict(),
+                    "step_count": self.step_count, "episode_returns": torch.tensor(self.episode_returns),
+                    "torch_rng": torch.get_rng_state()}, path)
+
+    def load(self, path):
+        state = torch.load(path, weights_only=True)
+        self.agent.load_state_dict(state["agent"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.step_count = int(state["step_count"])
+        self.episode_returns = state["episode_returns"].tolist()
+        torch.set_rng_state(state["torch_rng"])
+        self.env.action_space.seed(self.seed + self.step_count)
+        self.obs, _ = self.env.reset(seed=self.seed + self.step_count)
+        self.episode_return = 0.0
+        if self.step_count > self.config.random_steps:
+            self.stats = {}  # learning had started
+
+
 def train(env_id: str = "Pendulum-v1", steps: int = 20_000, seed: int = 0, out: str | Path | None = "runs/sac",
           config: SACConfig = SACConfig(), eval_every: int = 2_000, eval_episodes: int = 10,
           log_every: int = 1_000, device: str = "cpu", progress: bool = True, env_kwargs: dict | None = None):
@@ -62,10 +126,9 @@ def train(env_id: str = "Pendulum-v1", steps: int = 20_000, seed: int = 0, out: 
     """
     if steps < 1 or eval_every < 1 or eval_episodes < 1 or log_every < 1:
         raise ValueError("steps, eval_every, eval_episodes and log_every must all be >= 1")
-    env = gym.make(env_id, **(env_kwargs or {}))
+    trainer = Trainer(env_id, seed, config, device, env_kwargs, capacity=steps)
+    agent = trainer.agent
     eval_env = gym.make(env_id, **(env_kwargs or {}))
-    agent = SAC.for_env(env, config, seed=seed, device=device)  # checks the spaces before any work
-    buffer = ReplayBuffer(agent.obs_dim, agent.act_dim, min(config.buffer_size, steps), device=device)
     out = Path(out) if out is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -74,53 +137,28 @@ def train(env_id: str = "Pendulum-v1", steps: int = 20_000, seed: int = 0, out: 
         (out / "config.json").write_text(json.dumps(
             {"env_id": env_id, "steps": steps, "seed": seed, "sac": asdict(config)}, indent=2))
 
-    env.action_space.seed(seed)
-    obs, _ = env.reset(seed=seed)
-    check_finite(0, observation=obs)
-    episode_return, episode_returns, history = 0.0, [], []
-    start, learning_start_time, stats = time.perf_counter(), None, None
+    history, start, learning_start = [], time.perf_counter(), None
     bar = tqdm(range(1, steps + 1), desc=f"SAC {env_id}", disable=not progress, unit="step", mininterval=1.0)
     for step in bar:
-        # 1. act: uniform random actions first, then the stochastic policy
-        if step <= config.random_steps:
-            action = env.action_space.sample()
-        else:
-            action = agent.act(obs)
-        # 2. step the environment and check what comes back
-        next_obs, reward, terminated, truncated, _ = env.step(action)
         try:
-            check_finite(step, observation=next_obs, reward=reward)
+            trainer.step()
         except NonFiniteError as err:
-            if out is not None:  # keep the training progress before stopping
-                agent.save(out / "checkpoint_before_error.pt")
-                raise NonFiniteError(f"{err}; the agent so far is saved in {out / 'checkpoint_before_error.pt'}") from None
-            raise
-        # 3. store: next_obs is the true final observation even when the episode was truncated
-        buffer.add(obs, action, reward, next_obs, terminated, truncated)
-        episode_return += float(reward)
-        obs = next_obs
-        if terminated or truncated:
-            episode_returns.append(episode_return)
-            episode_return = 0.0
-            obs, _ = env.reset()
-            check_finite(step, observation=obs)
-        # 4. learn: one gradient step per environment step once the random phase is over
-        if step > config.random_steps and len(buffer) >= config.batch_size:
-            if learning_start_time is None:
-                learning_start_time, learning_start_step = time.perf_counter(), step
-            for _ in range(config.updates_per_step):
-                stats = agent.update(buffer.sample(config.batch_size))
-        if stats is not None and step % log_every == 0 and out is not None:
-            row = {"step": step, **{k: float(stats[k]) for k in TRAIN_STATS},
-                   "train_episode_return": episode_returns[-1] if episode_returns else math.nan}
-            _write_row(out / "train.csv", row)
+            if out is None:
+                raise
+            agent.save(out / "checkpoint_before_error.pt")  # keep the training progress before stopping
+            raise NonFiniteError(f"{err}; the agent so far is saved in {out / 'checkpoint_before_error.pt'}") from None
+        if learning_start is None and trainer.learning:
+            learning_start = (step, time.perf_counter())
+        if trainer.learning and step % log_every == 0 and out is not None:
+            returns_so_far = trainer.episode_returns
+            _write_row(out / "train.csv", {"step": step, **{k: float(trainer.stats[k]) for k in TRAIN_STATS},
+                                           "train_episode_return": returns_so_far[-1] if returns_so_far else math.nan})
         # 5. evaluate with the deterministic action
         if step % eval_every == 0 or step == steps:
             returns = evaluate(agent, eval_env, eval_episodes, seed=seed + 10_000 + step)
-            elapsed = time.perf_counter() - start
             row = {"step": step, "return_mean": returns.mean(), "return_std": returns.std(),
-                   "return_min": returns.min(), "return_max": returns.max(), "wall_time_s": round(elapsed, 2),
-                   "alpha": agent.alpha}
+                   "return_min": returns.min(), "return_max": returns.max(),
+                   "wall_time_s": round(time.perf_counter() - start, 2), "alpha": agent.alpha}
             history.append(row)
             bar.set_postfix(eval_return=f"{returns.mean():.1f}", alpha=f"{agent.alpha:.3f}")
             if out is not None:
@@ -128,9 +166,9 @@ def train(env_id: str = "Pendulum-v1", steps: int = 20_000, seed: int = 0, out: 
     bar.close()
     wall = time.perf_counter() - start
     learning_sps = None
-    if learning_start_time is not None and steps > learning_start_step:
-        learning_sps = (steps - learning_start_step) / (time.perf_counter() - learning_start_time)
-    result = {"agent": agent, "eval": history, "episode_returns": episode_returns, "wall_time_s": wall,
+    if learning_start is not None and steps > learning_start[0]:
+        learning_sps = (steps - learning_start[0]) / (time.perf_counter() - learning_start[1])
+    result = {"agent": agent, "eval": history, "episode_returns": trainer.episode_returns, "wall_time_s": wall,
               "steps_per_s": steps / wall, "learning_steps_per_s": learning_sps}
     if out is not None:
         agent.save(out / "checkpoint.pt")

@@ -358,3 +358,52 @@ def test_training_writes_its_logs(tmp_path):
     assert {"critic_loss", "policy_loss", "alpha", "entropy"} <= set(train_rows[0])
     for name in ("learning_curve.png", "checkpoint.pt", "config.json"):
         assert (tmp_path / name).stat().st_size > 0
+
+
+class FixedNoise:
+    def __init__(self, noise):
+        self.noise = noise
+
+    def standard_normal(self, n, dtype=None):
+        return self.noise.astype(dtype)
+
+
+def test_fast_single_observation_act_matches_the_torch_policy():
+    agent = make_agent()
+    for _ in range(2):
+        agent.update(make_batch(agent))  # the numpy views must follow the updated weights
+    obs = np.random.default_rng(1).normal(size=3).astype(np.float32)
+    np.testing.assert_allclose(agent.act(obs, deterministic=True), agent.act(obs[None], deterministic=True)[0], rtol=1e-5, atol=1e-6)
+    eps = np.array([0.3, -1.2])
+    agent.rng = FixedNoise(eps)
+    with torch.no_grad():
+        mean, log_std = agent.actor(torch.from_numpy(obs)[None])
+        expected = agent.center + agent.scale * torch.tanh(mean + log_std.exp() * torch.tensor(eps, dtype=torch.float32))
+    np.testing.assert_allclose(agent.act(obs), expected[0].numpy(), rtol=1e-5, atol=1e-6)
+
+
+def test_single_observation_stochastic_actions_round_trip_through_save(tmp_path):
+    agent = make_agent()
+    agent.act(np.zeros(3, np.float32))
+    agent.save(tmp_path / "a.pt")
+    loaded = SAC.load(tmp_path / "a.pt")
+    obs = np.ones(3, np.float32)
+    np.testing.assert_array_equal(agent.act(obs), loaded.act(obs))
+
+
+def test_trainer_checkpoint_resumes_with_the_same_agent_buffer_and_counters(tmp_path):
+    from softac.train import Trainer
+
+    trainer = Trainer("Pendulum-v1", seed=3, config=SMALL, capacity=1000)
+    for _ in range(120):
+        trainer.step()
+    trainer.save(tmp_path / "run.pt")
+    resumed = Trainer("Pendulum-v1", seed=3, config=SMALL, capacity=1000)
+    resumed.load(tmp_path / "run.pt")
+    assert resumed.step_count == 120 and len(resumed.buffer) == 120 and resumed.learning
+    assert torch.equal(resumed.buffer.storage, trainer.buffer.storage)
+    for p, q in zip(trainer.agent.critic.parameters(), resumed.agent.critic.parameters()):
+        assert torch.equal(p, q)
+    for _ in range(10):
+        resumed.step()
+    assert resumed.step_count == 130
