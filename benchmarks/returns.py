@@ -12,7 +12,6 @@ import argparse
 import csv
 import json
 import platform
-import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -35,11 +34,44 @@ def read_rows(path: Path) -> list[dict]:
     return list(csv.DictReader(path.open())) if path.exists() else []
 
 
+def write_meta(env_id: str, seed: int, steps: int, eval_every: int, rows: list[dict]):
+    """The run's metadata beside its CSV; rewritten at every checkpoint, so a stopped run has it too."""
+    done = int(rows[-1]["step"]) if rows else 0
+    wall = float(rows[-1]["wall_time_s"]) if rows else 0.0
+    meta = {"env_id": env_id, "seed": seed, "steps_target": steps, "steps_done": done, "finished": done >= steps,
+            "eval_every": eval_every, "eval_episodes": 10,
+            "evaluation": "deterministic action (tanh of the mean), mean of 10 episodes",
+            "sac_config": asdict(SACConfig()), "softac_version": softac.__version__, "torch": torch.__version__,
+            "gymnasium": gym.__version__, "threads": torch.get_num_threads(), "cpu": _cpu_name(),
+            "wall_time_s": wall, "env_steps_per_s": round(done / wall, 1) if wall else None,
+            "command": f"python benchmarks/returns.py --envs {env_id} --seeds {seed} --steps {steps}"}
+    (RESULTS / f"{env_id}_seed{seed}.json").write_text(json.dumps(meta, indent=2) + "\n")
+
+
+def _cpu_name() -> str:
+    for line in Path("/proc/cpuinfo").read_text().splitlines() if Path("/proc/cpuinfo").exists() else []:
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor() or platform.machine()
+
+
+def export_policy(env_id: str, seed: int):
+    """Save the actor of a run's checkpoint (a few hundred KB) beside its results, for the book's filmstrip."""
+    from softac.sac import SAC
+
+    state = torch.load(CHECKPOINTS / f"{env_id}_seed{seed}.pt", weights_only=True)["agent"]
+    keep = {k: state[k] for k in ("config", "obs_dim", "action_low", "action_high", "actor")}
+    path = RESULTS / f"{env_id}_seed{seed}_actor.pt"
+    torch.save(keep, path)
+    SAC.load_actor(path)  # check that it loads
+    print(f"wrote {path}")
+
+
 def run(env_id: str, seed: int, steps: int, eval_every: int, checkpoint_every: int, progress: bool):
     RESULTS.mkdir(parents=True, exist_ok=True)
     CHECKPOINTS.mkdir(parents=True, exist_ok=True)
     name = f"{env_id}_seed{seed}"
-    csv_path, meta_path, ckpt = RESULTS / f"{name}.csv", RESULTS / f"{name}.json", CHECKPOINTS / f"{name}.pt"
+    csv_path, ckpt = RESULTS / f"{name}.csv", CHECKPOINTS / f"{name}.pt"
     rows = read_rows(csv_path)
     if rows and int(rows[-1]["step"]) >= steps:
         print(f"{name}: already finished ({rows[-1]['return_mean']} at {rows[-1]['step']})")
@@ -74,16 +106,9 @@ def run(env_id: str, seed: int, steps: int, eval_every: int, checkpoint_every: i
                 writer = csv.DictWriter(f, fieldnames=FIELDS)
                 writer.writeheader()
                 writer.writerows(rows)
+            write_meta(env_id, seed, steps, eval_every, rows)
     bar.close()
-    wall = wall_before + time.perf_counter() - start
-    meta = {"env_id": env_id, "seed": seed, "steps": steps, "eval_every": eval_every, "eval_episodes": 10,
-            "evaluation": "deterministic action (tanh of the mean), mean of 10 episodes",
-            "sac_config": asdict(config), "softac_version": softac.__version__, "torch": torch.__version__,
-            "gymnasium": gym.__version__, "threads": torch.get_num_threads(), "cpu": platform.processor() or platform.machine(),
-            "wall_time_s": round(wall, 1), "env_steps_per_s": round(steps / wall, 1),
-            "command": "python " + " ".join(sys.argv)}
-    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
-    print(f"{name}: final return {rows[-1]['return_mean']} after {steps} steps, {wall / 60:.0f} min")
+    print(f"{name}: final return {rows[-1]['return_mean']} after {steps} steps, {rows[-1]['wall_time_s'] / 60:.0f} min")
 
 
 def main():
@@ -95,11 +120,18 @@ def main():
     parser.add_argument("--checkpoint-every", type=int, default=10_000)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--meta-only", action="store_true", help="rewrite the metadata of existing results, no training")
+    parser.add_argument("--export-policy", action="store_true", help="save each run's actor beside its results")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     for env_id in args.envs:
         for seed in args.seeds:
-            run(env_id, seed, args.steps, args.eval_every, args.checkpoint_every, not args.no_progress)
+            if args.meta_only:
+                write_meta(env_id, seed, args.steps, args.eval_every, read_rows(RESULTS / f"{env_id}_seed{seed}.csv"))
+            elif args.export_policy:
+                export_policy(env_id, seed)
+            else:
+                run(env_id, seed, args.steps, args.eval_every, args.checkpoint_every, not args.no_progress)
 
 
 if __name__ == "__main__":

@@ -141,7 +141,7 @@ def main():
         "matmul_gflops_256": round(gflops, 1), "update_gflop": round(flops / 1e9, 3),
         "fp32_bound_updates_per_s": round(bound, 1), "fraction_of_bound": round(ups / bound, 2),
         "softac_act_us_p50_p99": [round(x) for x in ours_lat], "sb3_predict_us_p50_p99": [round(x) for x in sb3_lat],
-        "peak_rss_mb_after_softac_setup": round(rss_ours - rss_start + rss_start), "peak_rss_mb_end": round(peak_rss_mb()),
+        "peak_rss_mb_after_softac_setup": round(rss_ours), "peak_rss_mb_end": round(peak_rss_mb()),
         "command": "python benchmarks/speed.py " + " ".join(f"--{k} {v}" for k, v in vars(args).items()),
     }
     print(f"environment steps/s while learning: softac {sps['softac']:.1f}, SB3 {sps['sb3']:.1f}, "

@@ -234,6 +234,50 @@ else:
     print("no results file yet: run python benchmarks/pendulum_seeds.py")
 
 # %% [markdown]
+# ## Where the time goes, and what made it fast
+#
+# One SAC update at the standard sizes (HalfCheetah: 17 observations, 6 actions, 256x256 networks, batch 256,
+# twin critics) is about 0.58 GFLOP of matrix products: a forward pass of the actor and target critics for the
+# target, forward and backward passes of the critics for their loss, and a forward pass plus a backward pass
+# *through* the critics (to the action, not into their weights) for the actor. Divided into the matrix-product
+# rate of the machine, that gives an upper bound on updates per second. `benchmarks/speed.py` measures it all in one
+# process, interleaving softac and Stable-Baselines3 with the same hyperparameters; its last output is
+# `book/results/speed.json`:
+
+# %%
+speed_file = Path("results/speed.json")
+if speed_file.exists():
+    import json
+
+    speed = json.loads(speed_file.read_text())
+    for key, value in speed.items():
+        print(f"{key:>32}: {value}")
+else:
+    print("no results/speed.json yet: run python benchmarks/speed.py")
+
+# %% [markdown]
+# What the structure of `softac.sac` buys, and what did not pay (all measured on the 2-core CPU named above):
+#
+# * **Twin critics as one ensemble** (`EnsembleCritic`: one batched matmul per layer for both critics, one optimizer).
+#   The matrix products cost the same as two separate networks; what is saved is dispatch, and the code is shorter.
+# * **The actor's gradient through `torch.autograd.grad`**, restricted to the actor's parameters: the backward pass
+#   through the critics computes gradients with respect to the action only, never the critics' weight gradients that
+#   a plain `policy_loss.backward()` would compute and then throw away.
+# * **No host synchronisation in the update**: it returns tensors; the training loop converts them only when it logs.
+# * **One gather per minibatch**: the buffer keeps a transition's fields side by side in one preallocated tensor.
+# * **A batch-1 `act()` that skips torch**: for one observation on the CPU the actor runs as three numpy
+#   matrix-vector products over views of its weights (they follow every update, no copy). Latency fell from about
+#   340 us to about 60 us at the median, against about 590 us for Stable-Baselines3's `predict`.
+# * **What did not pay here:** fused versus foreach versus plain Adam differed by under 6%; `torch.compile` of the
+#   whole update, of the two losses, and of the losses with the noise passed in (inductor, default and max-autotune)
+#   was 3-12% *slower* than eager on this CPU.
+#
+# The result: about 1.5x Stable-Baselines3's environment steps per second, at about half of the fp32 bound. On
+# this CPU (2 cores, AVX2, no AVX-512 or AMX, about 79 GFLOP/s on 256x256 fp32 products) both learners spend most of
+# their time in matrix products already, so the ratio is capped well below the 2-3x one might hope for: the bare
+# Stable-Baselines3 update already runs at over a third of the bound.
+
+# %% [markdown]
 # ## What the measurements support
 #
 # * The log-probability matches `torch.distributions` where that is stable and stays finite where it is not

@@ -271,6 +271,15 @@ class SAC:
         torch.save(self.state_dict(), path)
 
     @classmethod
+    def load_actor(cls, path, device="cpu") -> "SAC":
+        """An agent that can act (not train) from a file holding config, bounds and actor weights only."""
+        state = torch.load(path, map_location=device, weights_only=True)
+        config = SACConfig.from_dict(json.loads(state["config"]))
+        agent = cls(state["obs_dim"], state["action_low"].numpy(), state["action_high"].numpy(), config, device=device)
+        agent.actor.load_state_dict(state["actor"])
+        return agent
+
+    @classmethod
     def load(cls, path, device="cpu") -> "SAC":
         state = torch.load(path, map_location=device, weights_only=True)  # no arbitrary code on load
         config = SACConfig.from_dict(json.loads(state["config"]))

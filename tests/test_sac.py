@@ -407,3 +407,15 @@ def test_trainer_checkpoint_resumes_with_the_same_agent_buffer_and_counters(tmp_
     for _ in range(10):
         resumed.step()
     assert resumed.step_count == 130
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU (CI has none; run on a GPU machine)")
+def test_cuda_path_keeps_buffer_and_update_on_the_device():
+    from softac.train import Trainer
+
+    trainer = Trainer("Pendulum-v1", seed=0, config=SMALL, device="cuda", capacity=1000)
+    for _ in range(80):
+        trainer.step()
+    assert trainer.buffer.storage.device.type == "cuda"
+    assert all(v.device.type == "cuda" for v in trainer.stats.values())
+    assert trainer.agent.act(np.zeros(3, np.float32)).shape == (1,)

@@ -1,0 +1,88 @@
+"""Chapter 5: reading the committed results of long runs, and the published record they are compared with."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from softac.plotting import read_csv
+
+RESULT_COLUMNS = ("step", "return_mean", "return_std", "return_min", "return_max", "wall_time_s")
+META_KEYS = ("env_id", "seed", "steps_target", "steps_done", "sac_config", "softac_version", "torch", "cpu",
+             "env_steps_per_s", "wall_time_s", "command")
+
+# Published SAC figures, each with its source and conditions (see ../shared/REFERENCES.md).
+# "~" marks a value read off a plot, not printed in a table by its source.
+PUBLISHED = {
+    "Spinning Up SAC (v3 envs, 10 seeds, deterministic test every 10k steps, fixed alpha 0.2; ~ read off its figures)": {
+        ("HalfCheetah-v5", 100_000): 6080, ("Hopper-v5", 100_000): 1160, ("Walker2d-v5", 100_000): 770,
+        ("Ant-v5", 100_000): 770, ("HalfCheetah-v5", 300_000): 9160, ("Hopper-v5", 300_000): 2890,
+    },
+    "SAC paper 2018b (~ read off Fig. 1, as quoted in CleanRL's docs)": {
+        ("HalfCheetah-v5", 1_000_000): 11250, ("Walker2d-v5", 1_000_000): 4800, ("Hopper-v5", 1_000_000): 3300,
+        ("Humanoid-v5", 1_000_000): 4500,
+    },
+    "CleanRL SAC (training episodic return, 3 seeds, v4 envs)": {
+        ("HalfCheetah-v5", 1_000_000): 9634.89, ("Walker2d-v5", 1_000_000): 3591.45, ("Hopper-v5", 1_000_000): 2310.46,
+        ("Humanoid-v5", 1_000_000): 4996.29,
+    },
+    "SB3 rl-zoo SAC (1 run, v3 envs, deterministic evaluation)": {
+        ("HalfCheetah-v5", 1_000_000): 9535, ("Hopper-v5", 1_000_000): 2326, ("Walker2d-v5", 1_000_000): 3863,
+        ("Ant-v5", 1_000_000): 4616, ("Humanoid-v5", 2_000_000): 6232,
+    },
+}
+
+
+def load_runs(results_dir) -> dict[str, dict]:
+    """{env_id: {"steps": (T,), "returns": (n_seeds, T), "seeds": [...], "meta": [...]}} over the steps that every
+    seed of that environment has reached. Raises a clear error on a malformed file."""
+    results_dir = Path(results_dir)
+    runs: dict[str, list] = {}
+    for path in sorted(results_dir.glob("*_seed*.csv")):
+        env_id, seed = path.stem.rsplit("_seed", 1)
+        table = read_csv(path)
+        missing = [c for c in RESULT_COLUMNS if c not in table]
+        if missing or not table or len(table["step"]) == 0:
+            raise ValueError(f"{path}: missing columns {missing} or no rows")
+        meta_path = path.with_suffix(".json")
+        if not meta_path.exists():
+            raise ValueError(f"{path}: no metadata file {meta_path.name}")
+        meta = json.loads(meta_path.read_text())
+        absent = [k for k in META_KEYS if k not in meta]
+        if absent:
+            raise ValueError(f"{meta_path}: metadata lacks {absent}")
+        runs.setdefault(env_id, []).append((int(seed), table, meta))
+    out = {}
+    for env_id, items in runs.items():
+        common = sorted(set.intersection(*(set(t["step"].tolist()) for _, t, _ in items)))
+        returns = np.array([[t["return_mean"][t["step"] == s][0] for s in common] for _, t, _ in items])
+        out[env_id] = {"steps": np.array(common), "returns": returns, "seeds": [s for s, _, _ in items],
+                       "meta": [m for _, _, m in items]}
+    return out
+
+
+def at_step(run: dict, step: int):
+    """(median, worst, best) over seeds of the return at ``step``, or None if not every seed reached it."""
+    where = np.flatnonzero(run["steps"] == step)
+    if len(where) == 0:
+        return None
+    values = run["returns"][:, where[0]]
+    return float(np.median(values)), float(values.min()), float(values.max())
+
+
+def filmstrip(agent, env_id: str, n_frames: int = 6, every: int = 25, seed: int = 0, size=(240, 320)):
+    """Frames of one deterministic episode, rendered offscreen (set MUJOCO_GL=egl on a machine without a display)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, render_mode="rgb_array", height=size[0], width=size[1])
+    obs, _ = env.reset(seed=seed)
+    frames = []
+    for t in range(n_frames * every):
+        if t % every == 0:
+            frames.append(env.render())
+        obs, _, terminated, truncated, _ = env.step(agent.act(obs, deterministic=True))
+        if terminated or truncated:
+            break
+    env.close()
+    return frames
