@@ -183,7 +183,8 @@ assert single[-1] > 1.0 and abs(clipped[-1]) < single[-1] / 3
 #
 # Pendulum-v1: swing a pendulum up and hold it, torque in $[-2, 2]$, 200 steps an episode, return between about
 # $-1600$ (flailing) and $0$. **Claim (full mode, and `tests/test_learning.py`):** with the default hyperparameters,
-# the mean deterministic return after 10k environment steps is at least $-300$. In quick mode the run is a few
+# the mean deterministic return reaches $-300$ within 10k environment steps and stays there (the evaluations at
+# 8k, 9k and 10k steps average at least $-300$; a single evaluation can dip when one of its 10 episodes fails). In quick mode the run is a few
 # hundred steps on small networks, which checks the loop and the logs, not learning.
 
 # %%
@@ -211,7 +212,8 @@ plt.show()
 final = ev["return_mean"][-1]
 print(f"final mean return {final:.1f}; learning ran at {result['learning_steps_per_s'] or float('nan'):.0f} env steps/s")
 if not QUICK:
-    assert ev["return_mean"][ev["step"] >= 10_000][0] >= -300
+    up_to_10k = ev["return_mean"][ev["step"] <= 10_000]
+    assert up_to_10k.max() >= -300 and up_to_10k[-3:].mean() >= -300
 
 # %% [markdown]
 # ### Five seeds

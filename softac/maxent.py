@@ -24,7 +24,7 @@ __all__ = [
 ]
 
 
-def _check_alpha(alpha: float) -> float:
+def check_alpha(alpha: float) -> float:
     alpha = float(alpha)
     if not math.isfinite(alpha) or alpha < 0:
         raise ValueError(f"the temperature alpha must be a finite number >= 0, got {alpha}")
@@ -52,7 +52,7 @@ def softmax_policy(rewards, alpha: float, axis: int = -1) -> np.ndarray:
 
     alpha = 0 is the greedy limit: uniform over the maximisers of r, not a division by zero.
     """
-    alpha = _check_alpha(alpha)
+    alpha = check_alpha(alpha)
     r = _as_finite(rewards, "rewards")
     r_max = r.max(axis=axis, keepdims=True)
     if alpha == 0.0:
@@ -68,7 +68,7 @@ def soft_value(rewards, alpha: float, axis: int = -1) -> np.ndarray:
 
     As alpha -> 0 this tends to max_a r(a); alpha = 0 returns that limit exactly.
     """
-    alpha = _check_alpha(alpha)
+    alpha = check_alpha(alpha)
     r = _as_finite(rewards, "rewards")
     r_max = r.max(axis=axis)
     if alpha == 0.0:
@@ -80,7 +80,7 @@ def soft_value(rewards, alpha: float, axis: int = -1) -> np.ndarray:
 
 def maxent_objective(probs, rewards, alpha: float, axis: int = -1) -> np.ndarray:
     """J(pi) = E_pi[r] + alpha * H(pi) for an arbitrary policy pi.  (eq. maxent-bandit)"""
-    alpha = _check_alpha(alpha)
+    alpha = check_alpha(alpha)
     p = np.asarray(probs, dtype=np.float64)
     r = _as_finite(rewards, "rewards")
     return (p * r).sum(axis=axis) + alpha * entropy(p, axis=axis)

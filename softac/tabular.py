@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from softac.maxent import check_alpha
+
 __all__ = [
     "FiniteMDP",
     "GridMDP",
@@ -39,13 +41,6 @@ __all__ = [
 ]
 
 _PROB_TOL = 1e-8
-
-
-def _check_alpha(alpha: float) -> float:
-    alpha = float(alpha)
-    if not np.isfinite(alpha) or alpha < 0:
-        raise ValueError(f"the temperature alpha must be a finite number >= 0, got {alpha}")
-    return alpha
 
 
 class FiniteMDP:
@@ -125,7 +120,7 @@ def policy_entropy(pi) -> np.ndarray:
 
 def soft_state_value(mdp: FiniteMDP, Q, pi, alpha: float) -> np.ndarray:
     """V(s) = E_{a~pi}[Q(s,a) - alpha log pi(a|s)], and 0 at terminal states.  (eq. soft-state-value)"""
-    alpha = _check_alpha(alpha)
+    alpha = check_alpha(alpha)
     V = (pi * Q).sum(axis=1) + alpha * policy_entropy(pi)
     return np.where(mdp.terminal, 0.0, V)
 
@@ -144,7 +139,7 @@ def soft_policy_evaluation(mdp: FiniteMDP, pi, alpha: float, method: str = "exac
     (with return_errors=True it also returns the sup-norm change at each backup).
     """
     pi = mdp.check_policy(pi)
-    alpha = _check_alpha(alpha)
+    alpha = check_alpha(alpha)
     S, A = mdp.n_states, mdp.n_actions
     if method == "exact":
         live = (~mdp.terminal).astype(np.float64)
@@ -174,7 +169,7 @@ def soft_policy_improvement(Q, alpha: float) -> np.ndarray:
 
     alpha = 0 gives the greedy policy (all mass on the first maximiser).  Q: (S, A) -> pi: (S, A)
     """
-    alpha = _check_alpha(alpha)
+    alpha = check_alpha(alpha)
     Q = np.asarray(Q, dtype=np.float64)
     if alpha == 0.0:
         return np.eye(Q.shape[1])[Q.argmax(axis=1)]
@@ -207,7 +202,7 @@ def soft_policy_iteration(mdp: FiniteMDP, alpha: float, pi0=None, tol: float = 1
 
     history[k] = (pi_k, Q^{pi_k}); the last entry is the converged pair.
     """
-    alpha = _check_alpha(alpha)
+    alpha = check_alpha(alpha)
     pi = uniform_policy(mdp) if pi0 is None else mdp.check_policy(pi0)
     history = []
     for _ in range(max_iter):
@@ -226,7 +221,7 @@ def soft_value_iteration(mdp: FiniteMDP, alpha: float, tol: float = 1e-10,
                          max_iter: int = 1_000_000) -> SoftSolution:
     """Iterate Q <- R + gamma P V(Q) with V = alpha logsumexp(Q/alpha): an independent route to the
     soft-optimal fixed point.  history holds the sup-norm change at each sweep."""
-    alpha = _check_alpha(alpha)
+    alpha = check_alpha(alpha)
     Q, history = np.zeros((mdp.n_states, mdp.n_actions)), []
     for _ in range(max_iter):
         V = np.where(mdp.terminal, 0.0, _soft_max_value(Q, alpha))

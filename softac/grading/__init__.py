@@ -24,6 +24,10 @@ PASSED, FAILED, NOT_ATTEMPTED = "passed", "failed", "not attempted"
 _REGISTRY: dict[str, list[tuple[str, Callable]]] = {}
 
 
+class NotAttempted(Exception):
+    """Raised by a check when the reader has not attempted the exercise (besides NotImplementedError)."""
+
+
 class Mismatch(AssertionError):
     """A reader's answer differs from the reference."""
 
@@ -108,7 +112,7 @@ def grade(chapter: str, target: str | Path = "exercises") -> list[Result]:
     for name, check in checks:
         try:
             check(module)
-        except NotImplementedError:
+        except (NotImplementedError, NotAttempted):
             results.append(Result(chapter, name, NOT_ATTEMPTED))
         except Mismatch as err:
             results.append(Result(chapter, name, FAILED, str(err)))

@@ -4,7 +4,7 @@ import torch
 
 from softac.buffer import Batch
 from softac.distributions import squashed_sample
-from softac.grading import Mismatch, exercise, expect_close
+from softac.grading import Mismatch, NotAttempted, exercise, expect_close
 from softac.sac import SAC, SACConfig
 
 
@@ -48,7 +48,7 @@ def check_actor_loss(mod):
 @exercise("ch04", "find_the_silent_bug")
 def check_bug(mod):
     if not getattr(mod, "FIXED", False):
-        raise NotImplementedError  # the reader has not claimed a fix yet
+        raise NotAttempted("set FIXED = True once you have fixed the bug")
     agent = SAC(3, np.array([-1.0]), np.array([1.0]), SACConfig(hidden=(16, 16), batch_size=8, buffer_size=100))
     g = torch.Generator().manual_seed(3)
     B = 8
