@@ -111,6 +111,48 @@ def run(env_id: str, seed: int, steps: int, eval_every: int, checkpoint_every: i
     print(f"{name}: final return {rows[-1]['return_mean']} after {steps} steps, {rows[-1]['wall_time_s'] / 60:.0f} min")
 
 
+def run_sb3(env_id: str, seed: int, steps: int, eval_every: int):
+    """The same protocol with Stable-Baselines3's SAC at the same hyperparameters (needs the [bench] extra).
+    Results go to book/results/mujoco_sb3/; these runs are not resumable (SB3 would need its buffer saved too)."""
+    from stable_baselines3 import SAC as SB3SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    folder = ROOT / "book" / "results" / "mujoco_sb3"
+    folder.mkdir(parents=True, exist_ok=True)
+    config, eval_env, rows, start = SACConfig(), gym.make(env_id), [], time.perf_counter()
+
+    class Evaluate(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % eval_every == 0:
+                returns = evaluate(SB3Policy(self.model), eval_env, 10, seed=seed + 10_000 + self.num_timesteps)
+                rows.append({"step": self.num_timesteps, "return_mean": round(float(returns.mean()), 2),
+                             "return_std": round(float(returns.std()), 2), "return_min": round(float(returns.min()), 2),
+                             "return_max": round(float(returns.max()), 2),
+                             "wall_time_s": round(time.perf_counter() - start, 1)})
+            return True
+
+    model = SB3SAC("MlpPolicy", gym.make(env_id), learning_rate=config.lr, buffer_size=config.buffer_size,
+                   learning_starts=config.random_steps, batch_size=config.batch_size, tau=config.tau,
+                   gamma=config.gamma, train_freq=1, gradient_steps=config.updates_per_step, ent_coef="auto",
+                   target_entropy="auto", policy_kwargs=dict(net_arch=list(config.hidden)), seed=seed, device="cpu")
+    model.learn(steps, callback=Evaluate(), progress_bar=False)
+    with (folder / f"{env_id}_seed{seed}.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"SB3 {env_id} seed {seed}: final return {rows[-1]['return_mean']}")
+
+
+class SB3Policy:
+    """Adapts an SB3 model to softac's evaluate(): act(obs, deterministic) -> action."""
+
+    def __init__(self, model):
+        self.model = model
+
+    def act(self, obs, deterministic=True):
+        return self.model.predict(obs, deterministic=deterministic)[0]
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--envs", nargs="+", default=["HalfCheetah-v5", "Hopper-v5", "Walker2d-v5", "Ant-v5"])
@@ -122,6 +164,7 @@ def main():
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--meta-only", action="store_true", help="rewrite the metadata of existing results, no training")
     parser.add_argument("--export-policy", action="store_true", help="save each run's actor beside its results")
+    parser.add_argument("--sb3", action="store_true", help="run Stable-Baselines3's SAC instead, same protocol")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     for env_id in args.envs:
@@ -130,6 +173,8 @@ def main():
                 write_meta(env_id, seed, args.steps, args.eval_every, read_rows(RESULTS / f"{env_id}_seed{seed}.csv"))
             elif args.export_policy:
                 export_policy(env_id, seed)
+            elif args.sb3:
+                run_sb3(env_id, seed, args.steps, args.eval_every)
             else:
                 run(env_id, seed, args.steps, args.eval_every, args.checkpoint_every, not args.no_progress)
 
