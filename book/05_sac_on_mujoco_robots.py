@@ -46,7 +46,7 @@ import numpy as np
 
 from softac import quick_mode
 from softac.plotting import plot_learning_curves
-from softac.results import PUBLISHED, at_step, filmstrip, load_runs
+from softac.results import at_step, comparison_table, filmstrip, load_runs
 from softac.sac import SAC, SACConfig
 from softac.train import train
 
@@ -113,15 +113,12 @@ else:
 # robots differ slightly from the v1-v4 ones of the sources, so only large gaps mean anything.
 
 # %%
-rows = []
-for (source, marks) in PUBLISHED.items():
-    for (env_id, step), value in marks.items():
-        ours = at_step(runs[env_id], step) if env_id in runs else None
-        ours_text = f"{ours[0]:8.0f} ({ours[1]:.0f} to {ours[2]:.0f})" if ours else "not run yet"
-        rows.append((env_id, step, ours_text, value, source))
-print(f"{'robot':<15} {'steps':>9}  {'softac median (worst to best)':<32} {'published':>10}  source")
-for env_id, step, ours_text, value, source in sorted(rows):
-    print(f"{env_id:<15} {step:>9,}  {ours_text:<32} {value:>10,.0f}  {source}")
+print(comparison_table(runs))
+print()
+for env_id, run in sorted(runs.items()):
+    median, worst, best = at_step(run, run["steps"][-1])
+    print(f"latest step every seed of {env_id} has reached: {run['steps'][-1]:,} ({len(run['seeds'])} seeds): "
+          f"median {median:,.0f} (worst {worst:,.0f}, best {best:,.0f})")
 
 # %% [markdown]
 # ## A filmstrip

@@ -12,26 +12,39 @@ RESULT_COLUMNS = ("step", "return_mean", "return_std", "return_min", "return_max
 META_KEYS = ("env_id", "seed", "steps_target", "steps_done", "sac_config", "softac_version", "torch", "cpu",
              "env_steps_per_s", "wall_time_s", "command")
 
-# Published SAC figures, each with its source and conditions (see ../shared/REFERENCES.md).
-# "~" marks a value read off a plot, not printed in a table by its source.
-PUBLISHED = {
-    "Spinning Up SAC (v3 envs, 10 seeds, deterministic test every 10k steps, fixed alpha 0.2; ~ read off its figures)": {
-        ("HalfCheetah-v5", 100_000): 6080, ("Hopper-v5", 100_000): 1160, ("Walker2d-v5", 100_000): 770,
-        ("Ant-v5", 100_000): 770, ("HalfCheetah-v5", 300_000): 9160, ("Hopper-v5", 300_000): 2890,
-    },
-    "SAC paper 2018b (~ read off Fig. 1, as quoted in CleanRL's docs)": {
-        ("HalfCheetah-v5", 1_000_000): 11250, ("Walker2d-v5", 1_000_000): 4800, ("Hopper-v5", 1_000_000): 3300,
-        ("Humanoid-v5", 1_000_000): 4500,
-    },
-    "CleanRL SAC (training episodic return, 3 seeds, v4 envs)": {
-        ("HalfCheetah-v5", 1_000_000): 9634.89, ("Walker2d-v5", 1_000_000): 3591.45, ("Hopper-v5", 1_000_000): 2310.46,
-        ("Humanoid-v5", 1_000_000): 4996.29,
-    },
-    "SB3 rl-zoo SAC (1 run, v3 envs, deterministic evaluation)": {
-        ("HalfCheetah-v5", 1_000_000): 9535, ("Hopper-v5", 1_000_000): 2326, ("Walker2d-v5", 1_000_000): 3863,
-        ("Ant-v5", 1_000_000): 4616, ("Humanoid-v5", 2_000_000): 6232,
-    },
+# Published SAC figures with their sources and conditions (see ../shared/REFERENCES.md).
+# "~" marks a value read off a plot rather than printed in a table by its source.
+SOURCES = {
+    "Spinning Up": "OpenAI Spinning Up SAC benchmark: v3 envs, 10 seeds, deterministic test every 10k steps, "
+                   "fixed alpha 0.2, lr 1e-3, batch 100; ~ read off its figures",
+    "SAC paper": "Haarnoja et al. 2018b, Fig. 1 (learned alpha); ~ read off the figure, as quoted in CleanRL's docs",
+    "CleanRL": "CleanRL sac_continuous_action.py: training episodic return, 3 seeds, v4 envs",
+    "SB3 zoo": "rl-baselines3-zoo benchmark.md: 1 run, v3 envs, deterministic evaluation",
 }
+PUBLISHED = {  # (source, env, step) -> return
+    ("Spinning Up", "HalfCheetah-v5", 100_000): "~6,080", ("Spinning Up", "Hopper-v5", 100_000): "~1,160",
+    ("Spinning Up", "Walker2d-v5", 100_000): "~770", ("Spinning Up", "Ant-v5", 100_000): "~770",
+    ("Spinning Up", "HalfCheetah-v5", 300_000): "~9,160", ("Spinning Up", "Hopper-v5", 300_000): "~2,890",
+    ("SAC paper", "HalfCheetah-v5", 1_000_000): "~11,250", ("SAC paper", "Walker2d-v5", 1_000_000): "~4,800",
+    ("SAC paper", "Hopper-v5", 1_000_000): "~3,300", ("SAC paper", "Humanoid-v5", 1_000_000): "~4,500",
+    ("CleanRL", "HalfCheetah-v5", 1_000_000): "9,634.89", ("CleanRL", "Walker2d-v5", 1_000_000): "3,591.45",
+    ("CleanRL", "Hopper-v5", 1_000_000): "2,310.46", ("CleanRL", "Humanoid-v5", 1_000_000): "4,996.29",
+    ("SB3 zoo", "HalfCheetah-v5", 1_000_000): "9,535", ("SB3 zoo", "Hopper-v5", 1_000_000): "2,326",
+    ("SB3 zoo", "Walker2d-v5", 1_000_000): "3,863", ("SB3 zoo", "Ant-v5", 1_000_000): "4,616",
+    ("SB3 zoo", "Humanoid-v5", 2_000_000): "6,232",
+}
+
+
+def comparison_table(runs: dict) -> str:
+    """softac's median (worst to best) beside each published figure at the same step count, as text."""
+    lines = [f"{'robot':<15} {'steps':>9}  {'softac median (worst to best)':<30} {'published':>10}  source"]
+    for (source, env_id, step), value in sorted(PUBLISHED.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][0])):
+        ours = at_step(runs[env_id], step) if env_id in runs else None
+        ours_text = f"{ours[0]:,.0f} ({ours[1]:,.0f} to {ours[2]:,.0f})" if ours else "not run yet"
+        lines.append(f"{env_id:<15} {step:>9,}  {ours_text:<30} {value:>10}  {source}")
+    lines.append("")
+    lines += [f"{name}: {conditions}" for name, conditions in SOURCES.items()]
+    return "\n".join(lines)
 
 
 def load_runs(results_dir) -> dict[str, dict]:

@@ -66,3 +66,14 @@ def test_committed_results_parse_carry_metadata_and_plot():
         plot_learning_curves(ax, run["steps"], run["returns"], label=env_id)
     assert len(ax.lines) == len(runs)
     plt.close(fig)
+
+
+def test_comparison_table_puts_our_median_beside_each_mark(tmp_path):
+    from softac.results import PUBLISHED, comparison_table
+
+    _write_run(tmp_path, "Hopper-v5", 0, [50_000, 100_000], [500, 1500])
+    _write_run(tmp_path, "Hopper-v5", 1, [50_000, 100_000], [400, 900])
+    text = comparison_table(load_runs(tmp_path))
+    hopper_100k = [line for line in text.splitlines() if line.startswith("Hopper-v5") and "100,000" in line]
+    assert len(hopper_100k) == 1 and "1,200 (900 to 1,500)" in hopper_100k[0] and "~1,160" in hopper_100k[0]
+    assert text.count("not run yet") == len(PUBLISHED) - 1
