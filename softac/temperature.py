@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softac.tabular import FiniteMDP, policy_entropy, soft_policy_improvement
+from softac.tabular import (FiniteMDP, policy_entropy, soft_policy_evaluation, soft_policy_improvement,
+                            soft_policy_iteration, state_visitation, uniform_policy)
 
 __all__ = [
     "target_entropy",
@@ -242,8 +243,6 @@ def dual_gradient_descent(mdp: FiniteMDP, horizon: int, target: float, mu0=None,
 
 # ------------------------------------------------------------------------------- the stationary version
 def _stationary_entropy(mdp: FiniteMDP, pi, mu0) -> float:
-    from softac.tabular import state_visitation
-
     return float(state_visitation(mdp, pi, mu0) @ policy_entropy(pi))
 
 
@@ -251,8 +250,6 @@ def stationary_alpha_star(mdp: FiniteMDP, target: float, mu0=None, tol: float = 
     """The single alpha* at which the soft-optimal policy's entropy, averaged over its own discounted state
     visitation from mu0, equals H-bar (0 if inactive). Bisection; raises if the entropy is not monotone
     enough for bisection to land on the target."""
-    from softac.tabular import soft_policy_iteration
-
     mu0 = np.full(mdp.n_states, 1.0 / mdp.n_states) if mu0 is None else np.asarray(mu0, dtype=np.float64)
     entropy = lambda alpha: _stationary_entropy(mdp, soft_policy_iteration(mdp, alpha).pi, mu0)
     if entropy(0.0) >= target:
@@ -275,8 +272,6 @@ def stationary_dual_descent(mdp: FiniteMDP, target: float | None, iterations: in
     """Truncated dual descent, the tabular analogue of SAC: each iteration does one soft policy evaluation
     and improvement at the current alpha, then ONE step on alpha (eq. dual-gradient). With target=None alpha
     stays fixed at alpha0. Returns a dict of per-iteration arrays: alpha, entropy, expected return."""
-    from softac.tabular import soft_policy_evaluation, state_visitation, uniform_policy
-
     mu0 = np.full(mdp.n_states, 1.0 / mdp.n_states) if mu0 is None else np.asarray(mu0, dtype=np.float64)
     alpha, pi = float(alpha0), uniform_policy(mdp)
     log = {"alpha": [], "entropy": [], "return": []}
