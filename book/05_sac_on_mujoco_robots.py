@@ -90,14 +90,15 @@ print(f"return after {steps} steps: {short['eval'][-1]['return_mean']:.1f}")
 # trains each robot from several seeds, evaluates the deterministic policy for 10 episodes every 5k steps, and writes
 # `book/results/mujoco/<env>_seed<k>.csv` with a metadata file beside it (configuration, versions, CPU, steps per
 # second, the command). The runs are resumable; the set takes many hours on 2 cores. Whatever has been committed is
-# plotted here, over the steps that every seed of a robot has reached.
+# plotted here; where seeds have reached different steps, each point uses the seeds that have reached it (the
+band narrows to a line where only one has).
 
 # %%
 runs = load_runs(Path("results/mujoco")) if Path("results/mujoco").exists() else {}
 if runs:
     fig, axes = plt.subplots(1, len(runs), figsize=(4.5 * len(runs), 3.5), squeeze=False)
     for ax, (env_id, run) in zip(axes[0], sorted(runs.items())):
-        plot_learning_curves(ax, run["steps"], run["returns"], label=f"softac SAC, {len(run['seeds'])} seeds")
+        plot_learning_curves(ax, run["steps"], run["returns"], label=f"softac SAC, seeds {run['seeds']}")
         ax.set(title=env_id, xlabel="environment step", ylabel="deterministic return")
         ax.legend(fontsize=8)
     plt.tight_layout()
@@ -116,9 +117,8 @@ else:
 print(comparison_table(runs))
 print()
 for env_id, run in sorted(runs.items()):
-    median, worst, best = at_step(run, run["steps"][-1])
-    print(f"latest step every seed of {env_id} has reached: {run['steps'][-1]:,} ({len(run['seeds'])} seeds): "
-          f"median {median:,.0f} (worst {worst:,.0f}, best {best:,.0f})")
+    reached = np.isfinite(run["returns"]).sum(axis=1)
+    print(f"{env_id}: seeds {run['seeds']} have reached steps {[int(run['steps'][n - 1]) for n in reached]}")
 
 # %% [markdown]
 # ## A filmstrip
@@ -133,11 +133,11 @@ if policy_file.exists():
     agent, label = SAC.load_actor(policy_file), "trained policy (seed 0)"
 else:
     agent, label = SAC.for_env(gym.make("HalfCheetah-v5"), SACConfig(buffer_size=1000)), "untrained policy"
-frames = filmstrip(agent, "HalfCheetah-v5", n_frames=3 if QUICK else 6, every=20)
+frames = filmstrip(agent, "HalfCheetah-v5", n_frames=3 if QUICK else 6, every=4)  # the fixed camera loses a fast cheetah
 fig, axes = plt.subplots(1, len(frames), figsize=(3 * len(frames), 2.4))
 for i, (ax, frame) in enumerate(zip(np.atleast_1d(axes), frames)):
     ax.imshow(frame)
-    ax.set(xticks=[], yticks=[], title=f"t = {20 * i}")
+    ax.set(xticks=[], yticks=[], title=f"t = {4 * i}")
 fig.suptitle(f"HalfCheetah-v5, {label}")
 plt.tight_layout()
 plt.show()

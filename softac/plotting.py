@@ -33,11 +33,11 @@ def plot_grid(ax, mdp, values, pi=None, title: str = "", cmap: str = "viridis", 
 
 
 def plot_learning_curves(ax, steps, returns, label: str | None = None, color=None):
-    """Mean over seeds with a band from the worst to the best seed.  returns: (n_seeds, n_points)"""
+    """Mean over seeds with a band from the worst to the best seed.  returns: (n_seeds, n_points); nan marks a
+    point a seed has not reached, and the statistics use the seeds that have."""
     returns = np.asarray(returns, dtype=np.float64)
-    mean = returns.mean(axis=0)
-    (line,) = ax.plot(steps, mean, label=label, color=color)
-    ax.fill_between(steps, returns.min(axis=0), returns.max(axis=0), color=line.get_color(), alpha=0.2, lw=0)
+    (line,) = ax.plot(steps, np.nanmean(returns, axis=0), label=label, color=color)
+    ax.fill_between(steps, np.nanmin(returns, axis=0), np.nanmax(returns, axis=0), color=line.get_color(), alpha=0.2, lw=0)
     return line
 
 

@@ -37,19 +37,21 @@ PUBLISHED = {  # (source, env, step) -> return
 
 def comparison_table(runs: dict) -> str:
     """softac's median (worst to best) beside each published figure at the same step count, as text."""
-    lines = [f"{'robot':<15} {'steps':>9}  {'softac median (worst to best)':<30} {'published':>10}  source"]
+    lines = [f"{'robot':<15} {'steps':>9}  {'softac median (worst to best), seeds':<38} {'published':>10}  source"]
     for (source, env_id, step), value in sorted(PUBLISHED.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][0])):
         ours = at_step(runs[env_id], step) if env_id in runs else None
-        ours_text = f"{ours[0]:,.0f} ({ours[1]:,.0f} to {ours[2]:,.0f})" if ours else "not run yet"
-        lines.append(f"{env_id:<15} {step:>9,}  {ours_text:<30} {value:>10}  {source}")
+        ours_text = f"{ours[0]:,.0f} ({ours[1]:,.0f} to {ours[2]:,.0f}), {ours[3]}" if ours else "not run yet"
+        lines.append(f"{env_id:<15} {step:>9,}  {ours_text:<38} {value:>10}  {source}")
     lines.append("")
     lines += [f"{name}: {conditions}" for name, conditions in SOURCES.items()]
     return "\n".join(lines)
 
 
 def load_runs(results_dir) -> dict[str, dict]:
-    """{env_id: {"steps": (T,), "returns": (n_seeds, T), "seeds": [...], "meta": [...]}} over the steps that every
-    seed of that environment has reached. Raises a clear error on a malformed file."""
+    """{env_id: {"steps": (T,), "returns": (n_seeds, T), "seeds": [...], "meta": [...]}}.
+
+    steps is the union over seeds; a seed that has not reached a step has nan there (runs finish at different
+    times). Raises a clear error on a malformed file or missing metadata."""
     results_dir = Path(results_dir)
     runs: dict[str, list] = {}
     for path in sorted(results_dir.glob("*_seed*.csv")):
@@ -68,20 +70,25 @@ def load_runs(results_dir) -> dict[str, dict]:
         runs.setdefault(env_id, []).append((int(seed), table, meta))
     out = {}
     for env_id, items in runs.items():
-        common = sorted(set.intersection(*(set(t["step"].tolist()) for _, t, _ in items)))
-        returns = np.array([[t["return_mean"][t["step"] == s][0] for s in common] for _, t, _ in items])
-        out[env_id] = {"steps": np.array(common), "returns": returns, "seeds": [s for s, _, _ in items],
+        steps = np.array(sorted(set().union(*(t["step"].tolist() for _, t, _ in items))))
+        returns = np.full((len(items), len(steps)), np.nan)
+        for i, (_, table, _) in enumerate(items):
+            returns[i, np.searchsorted(steps, table["step"])] = table["return_mean"]
+        out[env_id] = {"steps": steps, "returns": returns, "seeds": [s for s, _, _ in items],
                        "meta": [m for _, _, m in items]}
     return out
 
 
 def at_step(run: dict, step: int):
-    """(median, worst, best) over seeds of the return at ``step``, or None if not every seed reached it."""
+    """(median, worst, best, n_seeds) over the seeds that have reached ``step``, or None if none has."""
     where = np.flatnonzero(run["steps"] == step)
     if len(where) == 0:
         return None
     values = run["returns"][:, where[0]]
-    return float(np.median(values)), float(values.min()), float(values.max())
+    values = values[np.isfinite(values)]
+    if len(values) == 0:
+        return None
+    return float(np.median(values)), float(values.min()), float(values.max()), len(values)
 
 
 def filmstrip(agent, env_id: str, n_frames: int = 6, every: int = 25, seed: int = 0, size=(240, 320)):

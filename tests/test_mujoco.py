@@ -36,14 +36,15 @@ def _write_run(folder, env_id, seed, steps, values, meta_extra=None):
     (folder / f"{env_id}_seed{seed}.json").write_text(json.dumps(meta))
 
 
-def test_load_runs_aligns_seeds_on_common_steps_and_summarises(tmp_path):
+def test_load_runs_aligns_seeds_and_summarises_the_seeds_that_reached_a_step(tmp_path):
     _write_run(tmp_path, "Hopper-v5", 0, [5000, 10000, 15000], [10, 20, 30])
     _write_run(tmp_path, "Hopper-v5", 1, [5000, 10000], [12, 40])
     runs = load_runs(tmp_path)
-    assert list(runs["Hopper-v5"]["steps"]) == [5000, 10000]
-    np.testing.assert_array_equal(runs["Hopper-v5"]["returns"], [[10, 20], [12, 40]])
-    assert at_step(runs["Hopper-v5"], 10000) == (30.0, 20.0, 40.0)
-    assert at_step(runs["Hopper-v5"], 15000) is None
+    assert list(runs["Hopper-v5"]["steps"]) == [5000, 10000, 15000]
+    np.testing.assert_array_equal(runs["Hopper-v5"]["returns"], [[10, 20, 30], [12, 40, np.nan]])
+    assert at_step(runs["Hopper-v5"], 10000) == (30.0, 20.0, 40.0, 2)
+    assert at_step(runs["Hopper-v5"], 15000) == (30.0, 30.0, 30.0, 1)
+    assert at_step(runs["Hopper-v5"], 20000) is None
 
 
 def test_results_without_metadata_are_a_clear_error(tmp_path):
@@ -60,7 +61,7 @@ def test_committed_results_parse_carry_metadata_and_plot():
     fig, ax = plt.subplots()
     for env_id, run in runs.items():
         assert run["returns"].shape == (len(run["seeds"]), len(run["steps"]))
-        assert np.all(np.diff(run["steps"]) > 0) and np.all(np.isfinite(run["returns"]))
+        assert np.all(np.diff(run["steps"]) > 0) and np.all(np.isfinite(run["returns"]).any(axis=0))
         for meta in run["meta"]:
             assert meta["env_id"] == env_id and meta["sac_config"] == json.loads(json.dumps(SACConfig().__dict__ | {"hidden": list(SACConfig().hidden)}))
         plot_learning_curves(ax, run["steps"], run["returns"], label=env_id)
@@ -75,5 +76,5 @@ def test_comparison_table_puts_our_median_beside_each_mark(tmp_path):
     _write_run(tmp_path, "Hopper-v5", 1, [50_000, 100_000], [400, 900])
     text = comparison_table(load_runs(tmp_path))
     hopper_100k = [line for line in text.splitlines() if line.startswith("Hopper-v5") and "100,000" in line]
-    assert len(hopper_100k) == 1 and "1,200 (900 to 1,500)" in hopper_100k[0] and "~1,160" in hopper_100k[0]
+    assert len(hopper_100k) == 1 and "1,200 (900 to 1,500), 2" in hopper_100k[0] and "~1,160" in hopper_100k[0]
     assert text.count("not run yet") == len(PUBLISHED) - 1
