@@ -90,8 +90,6 @@
 
 # %%
 import inspect
-import math
-import os
 from pathlib import Path
 
 import matplotlib.pyplot as plt

@@ -91,7 +91,7 @@ print(f"return after {steps} steps: {short['eval'][-1]['return_mean']:.1f}")
 # `book/results/mujoco/<env>_seed<k>.csv` with a metadata file beside it (configuration, versions, CPU, steps per
 # second, the command). The runs are resumable; the set takes many hours on 2 cores. Whatever has been committed is
 # plotted here; where seeds have reached different steps, each point uses the seeds that have reached it (the
-band narrows to a line where only one has).
+# band narrows to a line where only one has).
 
 # %%
 runs = load_runs(Path("results/mujoco")) if Path("results/mujoco").exists() else {}

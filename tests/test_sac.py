@@ -10,7 +10,7 @@ from torch.distributions import AffineTransform, Normal, TanhTransform, Transfor
 from softac.buffer import Batch, ReplayBuffer
 from softac.distributions import log_one_minus_tanh_sq, squashed_log_prob, squashed_sample
 from softac.sac import SAC, SACConfig, polyak_update
-from softac.train import NonFiniteError, evaluate, train
+from softac.train import NonFiniteError, train
 
 SMALL = SACConfig(hidden=(32, 32), batch_size=16, buffer_size=1000, random_steps=50)
 

@@ -3,7 +3,6 @@ import numpy as np
 import torch
 
 from softac.buffer import Batch
-from softac.distributions import squashed_sample
 from softac.grading import Mismatch, NotAttempted, exercise, expect_close
 from softac.sac import SAC, SACConfig
 
@@ -12,13 +11,12 @@ from softac.sac import SAC, SACConfig
 def check_log_prob(mod):
     torch.manual_seed(0)
     mean, log_std = torch.randn(6, 2), torch.randn(6, 2) * 0.5
-    scale, center = torch.tensor([2.5, 1.0]), torch.tensor([2.5, 0.0])  # bounds [0, 5] x [-1, 1]
+    scale = torch.tensor([2.5, 1.0])  # half-widths of the bounds [0, 5] x [-1, 1]
     noise = torch.randn(6, 2)
     noise[0] = torch.tensor([40.0, -40.0])  # saturated: tanh(u) rounds to +-1 in float32
     u = mean + log_std.exp() * noise
     got = mod.tanh_gaussian_log_prob(u, mean, log_std, scale)
-    # the reference: softac's sampler, fed the same noise
-    torch.manual_seed(0)
+    # the reference: torch.distributions' Gaussian log-density, minus the tanh and scale corrections
     expected = (torch.distributions.Normal(mean, log_std.exp()).log_prob(u).sum(-1)
                 - 2 * (np.log(2) - u - torch.nn.functional.softplus(-2 * u)).sum(-1) - torch.log(scale).sum())
     expect_close("log pi(a|s) including the tanh and rescaling corrections", got, expected, atol=1e-4, rtol=1e-5)
