@@ -36,7 +36,6 @@
 # The sizes, as Gymnasium reports them:
 
 # %%
-import math
 import os
 from pathlib import Path
 
@@ -46,7 +45,7 @@ import numpy as np
 
 from softac import quick_mode
 from softac.plotting import plot_learning_curves
-from softac.results import at_step, comparison_table, filmstrip, load_runs
+from softac.results import comparison_table, filmstrip, load_runs
 from softac.sac import SAC, SACConfig
 from softac.train import train
 
