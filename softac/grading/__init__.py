@@ -126,7 +126,7 @@ def grade(chapter: str, target: str | Path = "exercises") -> list[Result]:
 def report(results: list[Result]) -> str:
     lines = []
     for r in results:
-        mark = {PASSED: "PASS", FAILED: "FAIL", NOT_ATTEMPTED: "TODO"}[r.status]
+        mark = {PASSED: "PASS", FAILED: "FAIL", NOT_ATTEMPTED: "----"}[r.status]
         line = f"  [{mark}] {r.chapter}.{r.name}: {r.status}"
         if r.detail:
             line += f"\n         {r.detail}"
