@@ -29,6 +29,12 @@ def check_finite(step: int, **values):
             raise NonFiniteError(f"environment step {step}: {name} contains nan or inf ({value})")
 
 
+def check_shape(step: int, observation, obs_dim: int):
+    if np.shape(observation) != (obs_dim,):
+        raise ValueError(f"environment step {step}: observation has shape {np.shape(observation)}, "
+                         f"but the observation space says ({obs_dim},)")
+
+
 def evaluate(agent: SAC, env, episodes: int = 10, seed: int | None = None) -> np.ndarray:
     """Returns of ``episodes`` episodes with the deterministic action center + scale * tanh(mean)."""
     returns = []
@@ -76,6 +82,7 @@ class Trainer:
         action = self.env.action_space.sample() if step <= config.random_steps else self.agent.act(self.obs)
         # 2. step the environment and check what comes back
         next_obs, reward, terminated, truncated, _ = self.env.step(action)
+        check_shape(step, next_obs, self.agent.obs_dim)
         check_finite(step, observation=next_obs, reward=reward)
         # 3. store: next_obs is the true final observation even when the episode was truncated
         self.buffer.add(self.obs, action, reward, next_obs, terminated, truncated)

@@ -419,3 +419,15 @@ def test_cuda_path_keeps_buffer_and_update_on_the_device():
     assert trainer.buffer.storage.device.type == "cuda"
     assert all(v.device.type == "cuda" for v in trainer.stats.values())
     assert trainer.agent.act(np.zeros(3, np.float32)).shape == (1,)
+
+
+class WrongShapeAfter(gym.Wrapper):
+    def step(self, action):
+        obs, r, te, tr, info = self.env.step(action)
+        return np.concatenate([obs, [0.0]]), r, te, tr, info
+
+
+def test_an_observation_of_the_wrong_shape_names_the_step():
+    gym.register("WrongShapePendulum-v0", lambda: WrongShapeAfter(gym.make("Pendulum-v1")))
+    with pytest.raises(ValueError, match=r"step 1: observation has shape \(4,\)"):
+        train("WrongShapePendulum-v0", steps=10, out=None, config=SMALL, eval_every=1000, progress=False)
