@@ -149,11 +149,11 @@ def train(env_id: str = "Pendulum-v1", steps: int = 20_000, seed: int = 0, out: 
     for step in bar:
         try:
             trainer.step()
-        except NonFiniteError as err:
+        except ValueError as err:  # bad environment output (NonFiniteError, wrong shape)
             if out is None:
                 raise
             agent.save(out / "checkpoint_before_error.pt")  # keep the training progress before stopping
-            raise NonFiniteError(f"{err}; the agent so far is saved in {out / 'checkpoint_before_error.pt'}") from None
+            raise type(err)(f"{err}; the agent so far is saved in {out / 'checkpoint_before_error.pt'}") from None
         if learning_start is None and trainer.learning:
             learning_start = (step, time.perf_counter())
         if trainer.learning and step % log_every == 0 and out is not None:
