@@ -3,16 +3,11 @@ experiment's runs committed, and its check of the committed configurations can f
 
 The chapter's code cells run (quick mode) with softac.runs.DEFAULT_RESULTS pointed at a temporary folder holding
 chapter 5's committed SAC results and made-up chapter 6 runs."""
-import contextlib
 import csv
-import io
 import json
 import math
 import shutil
-from dataclasses import asdict
-from pathlib import Path
 
-import jupytext
 import pytest
 
 from softac import runs
@@ -22,7 +17,8 @@ from softac.ppo import PPOConfig
 from softac.results import RESULT_COLUMNS, column_by_seed, column_statistics, seed_statistics, setting_spread
 from softac.sac import SACConfig
 
-ROOT = Path(__file__).resolve().parents[1]
+from chapter_helpers import ROOT, config_entry, run_chapter
+
 CHAPTER = ROOT / "book" / "06_baselines_and_ablations.py"
 
 
@@ -38,29 +34,11 @@ def _publish(root, folder, env_id, seed, algo, config, returns, every, extra=Non
         for i, (step, value) in enumerate(zip(steps, returns)):
             writer.writerow({"step": step, "return_mean": value, "return_std": 1.0, "return_min": value,
                              "return_max": value, "wall_time_s": step / 50, **{k: v[i] for k, v in extra.items()}})
-    key = "sac_config" if isinstance(config, SACConfig) else "config"
     meta = {"env_id": env_id, "seed": seed, "algo": algo, "steps_target": steps[-1], "steps_done": steps[-1],
-            "finished": True, key: json.loads(json.dumps(asdict(config))), "softac_version": "0", "torch": "0",
+            "finished": True, **config_entry(config), "softac_version": "0", "torch": "0",
             "cpu": "simulated", "env_steps_per_s": 50.0, "wall_time_s": steps[-1] / 50, "cpu_time_s": steps[-1] / 100,
             "command": "made up for a test"}
     (root / folder / f"{env_id}_seed{seed}.json").write_text(json.dumps(meta))
-
-
-def _run_chapter(monkeypatch, results_root) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    monkeypatch.setenv("SOFTAC_QUICK", "1")
-    monkeypatch.setattr(runs, "DEFAULT_RESULTS", results_root)
-    out, namespace = io.StringIO(), {}
-    with contextlib.redirect_stdout(out):
-        for cell in jupytext.read(CHAPTER).cells:
-            if cell.cell_type == "code":
-                exec(cell.source, namespace)
-    from matplotlib import pyplot
-
-    pyplot.close("all")  # the chapter's figures, not kept from one run of it to the next
-    return out.getvalue()
 
 
 @pytest.fixture
@@ -102,7 +80,7 @@ def results_root(tmp_path):
 
 
 def test_the_chapter_tabulates_compares_and_plots_what_has_been_committed(monkeypatch, results_root):
-    text = _run_chapter(monkeypatch, results_root)
+    text = run_chapter(CHAPTER, monkeypatch, results_root)
     assert "ch06-td3-100k: partly run, 100,000 steps planned (HalfCheetah-v5 seed 0 at 100,000, seed 1 at 100,000, " \
            "seed 2 at 100,000; Hopper-v5 seed 0 at 50,000, seed 1 not started, seed 2 not started)" in text
     assert "ch06-fixed-alpha-0.2: complete, Hopper-v5 seeds [0, 1, 2] at 100,000 steps" in text
@@ -122,7 +100,7 @@ def test_the_chapter_tabulates_compares_and_plots_what_has_been_committed(monkey
 
 
 def test_the_chapters_new_sections_read_the_diagnostic_columns_and_the_sweep(monkeypatch, results_root):
-    text = _run_chapter(monkeypatch, results_root)
+    text = run_chapter(CHAPTER, monkeypatch, results_root)
     bias = [line for line in text.splitlines() if line.startswith("one critic") and "[" in line]
     # three seeds: the IQM trims none, (40 + 60 + 55) / 3 = 51.7; the critic's estimate 200 + 51.7
     assert len(bias) == 1 and "51.7 [40.0, 60.0]" in bias[0] and "251.7" in bias[0]
@@ -149,14 +127,14 @@ def test_the_sweeps_verdict_needs_more_than_a_smaller_spread(monkeypatch, result
         for seed, final in enumerate(finals):
             _publish(results_root, f"ch06_sweep_td3_lr{lr}", "Pendulum-v1", seed, "td3", TD3Config(lr=float(lr),
                      random_steps=5000), [-1200.0] * 14 + [final], 1000)
-    text = _run_chapter(monkeypatch, results_root)
+    text = run_chapter(CHAPTER, monkeypatch, results_root)
     assert "SAC's spread 355 against TD3's 1,200; TD3's extreme settings separated, SAC's separated: the evidence " \
            "for SAC's robustness does not hold on Pendulum-v1" in text
     for seed, final in enumerate([-150.0, -400.0, -140.0]):  # SAC at 1e-4 now overlaps its other settings
         _publish(results_root, "ch06_sweep_sac_lr1e-4", "Pendulum-v1", seed, "sac", SACConfig(lr=1e-4),
                  [-1200.0] * 14 + [final], 1000)
-    assert "not separated: the evidence for SAC's robustness holds on Pendulum-v1" in _run_chapter(monkeypatch,
-                                                                                                  results_root)
+    text = run_chapter(CHAPTER, monkeypatch, results_root)
+    assert "not separated: the evidence for SAC's robustness holds on Pendulum-v1" in text
 
 
 def test_a_column_is_read_per_seed_with_nan_where_a_seed_has_no_value():
@@ -185,4 +163,4 @@ def test_the_spread_of_a_sweep_is_the_gap_between_its_highest_and_lowest_iqm():
 def test_a_committed_run_with_another_configuration_than_the_plans_fails_the_chapter(monkeypatch, results_root):
     _publish(results_root, "ch06_td3", "Hopper-v5", 1, "td3", TD3Config(), [200.0] * 20, 5000)  # 25k warm-up
     with pytest.raises(AssertionError, match="ch06-td3-100k"):
-        _run_chapter(monkeypatch, results_root)
+        run_chapter(CHAPTER, monkeypatch, results_root)

@@ -2,25 +2,19 @@
 the within-seed-noise sentence and the history verdict generated from the numbers (each outcome, and none), and the
 chapter's code cells run (quick mode) with softac.runs.DEFAULT_RESULTS pointed at a temporary folder that holds
 chapter 5's committed Hopper and Ant results and made-up chapter 7 runs."""
-import contextlib
-import io
-import json
 import shutil
-from dataclasses import asdict
 from pathlib import Path
 
-import jupytext
 import numpy as np
 import pytest
 
-from softac import runs
-from softac.baselines import TD3, TD3Config
-from softac.envs import make_env
+from softac.baselines import TD3
 from softac.results import (against_reference, exported_actors, history_verdict, seed_statistics, statistics_at,
                             variant_table)
-from softac.sac import SAC, SACConfig
+from softac.sac import SAC
 
-ROOT = Path(__file__).resolve().parents[1]
+from chapter_helpers import ROOT, exported_actor, publish_made_up_run, run_chapter
+
 CHAPTER = ROOT / "book" / "07_real_robot_engineering.py"
 COMMITTED = ROOT / "book" / "results" / "mujoco"
 BUDGET = 100_000
@@ -29,34 +23,10 @@ BUDGET = 100_000
 def publish(plan, experiment: str, seed: int, steps_done: int, final_return: float, actor: dict | None = None):
     """A made-up run of ``experiment`` published by the run queue's own writer: evaluation rows every 5,000 steps up
     to ``steps_done``, rising to ``final_return``, its metadata and optionally an exported actor."""
-    item = next(i for i in plan.items_of(experiment) if i.run.seed == seed)
-    run = item.run
-    config = runs.ALGORITHMS[run.algo].config_class().from_dict(run.overrides)
     steps = list(range(5000, steps_done + 1, 5000))
     rows = [{"step": step, "return_mean": final_return * step / BUDGET, "return_std": 1.0, "return_min": 0.0,
              "return_max": final_return, "wall_time_s": step / 100, "alpha": 0.1} for step in steps]
-    key = "sac_config" if isinstance(config, SACConfig) else "config"
-    meta = {"env_id": run.env_id, "seed": seed, "algo": run.algo, "run": run.key, "steps_target": item.steps,
-            "steps_done": steps_done, "finished": steps_done >= item.steps, key: json.loads(json.dumps(asdict(config))),
-            "softac_version": "0", "torch": "0", "cpu": "made up", "env_steps_per_s": 100.0,
-            "wall_time_s": steps_done / 100, "cpu_time_s": steps_done / 100, "resume": "exact",
-            "command": "made up for a test"}
-    assert runs.publish(run, rows, meta, plan.results_root, actor)
-
-
-def sac_actor(env_id: str, **config) -> dict:
-    agent = SAC.for_env(make_env(env_id), SACConfig(hidden=(16, 16), batch_size=32, buffer_size=100, **config), seed=0)
-    return runs._exported_actor(agent.state_dict())
-
-
-def td3_actor() -> dict:
-    agent = TD3.for_env(make_env("Ant-v5"), TD3Config(hidden=(16, 16), batch_size=32, buffer_size=100), seed=0)
-    return runs._exported_actor(agent.state_dict())
-
-
-@pytest.fixture
-def plan(tmp_path):
-    return runs.load_plan(results_root=tmp_path / "results")
+    publish_made_up_run(plan, experiment, seed, steps_done, rows, actor)
 
 
 def stats(*returns):
@@ -66,10 +36,10 @@ def stats(*returns):
 # ---------------------------------------------------------------------------------------------- the helpers
 def test_exported_actors_lists_the_published_actors_of_an_experiment_only(plan):
     assert exported_actors(plan, "ch07-pink-noise") == {}
-    actor = sac_actor("Hopper-v5", exploration_noise="pink")
+    actor = exported_actor(SAC, "Hopper-v5", exploration_noise="pink")
     publish(plan, "ch07-pink-noise", 2, BUDGET, 900.0, actor)
     publish(plan, "ch07-pink-noise", 0, BUDGET, 800.0)  # no actor exported
-    publish(plan, "ch07-lowpass", 1, BUDGET, 700.0, sac_actor("softac/Hopper-lowpass10hz-v0"))
+    publish(plan, "ch07-lowpass", 1, BUDGET, 700.0, exported_actor(SAC, "softac/Hopper-lowpass10hz-v0"))
     found = exported_actors(plan, "ch07-pink-noise")
     assert list(found) == [("Hopper-v5", 2)]
     assert SAC.load_actor(found[("Hopper-v5", 2)]).config.exploration_noise == "pink"
@@ -142,23 +112,9 @@ def _results_with_chapter5(plan) -> Path:
     return plan.results_root
 
 
-def _run_chapter(monkeypatch, results_root) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    monkeypatch.setenv("SOFTAC_QUICK", "1")
-    monkeypatch.setattr(runs, "DEFAULT_RESULTS", results_root)
-    out, namespace = io.StringIO(), {}
-    with contextlib.redirect_stdout(out):
-        for cell in jupytext.read(CHAPTER).cells:
-            if cell.cell_type == "code":
-                exec(cell.source, namespace)
-    return out.getvalue()
-
-
 def test_the_chapter_compares_and_measures_what_has_been_committed(monkeypatch, plan):
     root = _results_with_chapter5(plan)
-    pink = sac_actor("Hopper-v5", exploration_noise="pink")
+    pink = exported_actor(SAC, "Hopper-v5", exploration_noise="pink")
     for seed, value in enumerate([1200.0, 1000.0, 1100.0]):  # inside chapter 5's white range (719 to 1,569)
         publish(plan, "ch07-pink-noise", seed, BUDGET, value, pink)
     publish(plan, "ch07-lowpass", 0, 40_000, 300.0)  # partly run
@@ -166,10 +122,10 @@ def test_the_chapter_compares_and_measures_what_has_been_committed(monkeypatch, 
         publish(plan, "ch07-delay1", seed, BUDGET, value)
     for seed, value in enumerate([900.0, 1000.0, 950.0]):  # every history seed above every plain one
         publish(plan, "ch07-delay1-history4", seed, BUDGET, value)
-    td3 = td3_actor()
+    td3 = exported_actor(TD3, "Ant-v5")
     for seed in range(3):
         publish(plan, "ch07-td3-ant", seed, BUDGET, 800.0, td3)
-    text = _run_chapter(monkeypatch, root)
+    text = run_chapter(CHAPTER, monkeypatch, root)
     assert "ch07-pink-noise: complete, Hopper-v5 seeds [0, 1, 2] at 100,000 steps" in text
     assert "ch07-lowpass: partly run" in text and "seed 0 at 40,000" in text
     assert "pink noise's IQM (1,100) lies inside white noise's worst-to-best range" in text
@@ -184,7 +140,7 @@ def test_the_chapter_compares_and_measures_what_has_been_committed(monkeypatch, 
 
 
 def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(monkeypatch, plan):
-    text = _run_chapter(monkeypatch, _results_with_chapter5(plan))
+    text = run_chapter(CHAPTER, monkeypatch, _results_with_chapter5(plan))
     for name in ("ch07-pink-noise", "ch07-lowpass", "ch07-delay1", "ch07-delay1-history4", "ch07-td3-ant"):
         assert f"{name}: not run yet" in text
     assert "The delayed runs are not compared yet" in text and "Read:" not in text

@@ -2,25 +2,18 @@
 the paper's Tables 2 and 3 (within the budget, complete seeds only in the statistics), the table, and the chapter's
 code cells run (quick mode) with softac.runs.DEFAULT_RESULTS pointed at a temporary folder, with none, some or all
 of the study's runs committed, and its checks of the episode logs failing on a log that breaks them."""
-import contextlib
-import io
-import json
-from dataclasses import asdict
-from pathlib import Path
-
-import jupytext
 import numpy as np
 import pytest
 
 from softac import runs
-from softac.baselines import TD3Config
-from softac.envs import BIPED_ID, make_env
+from softac.envs import BIPED_ID
 from softac.envs.biped import MAX_EPISODE_STEPS, success_rate
 from softac.results import (PAPER_BIPED, biped_study_table, interquartile_mean, outcome_statistics, read_episodes,
                             training_episodes, training_outcomes)
-from softac.sac import SAC, SACConfig
+from softac.sac import SAC
 
-ROOT = Path(__file__).resolve().parents[1]
+from chapter_helpers import ROOT, exported_actor, publish_made_up_run, run_chapter
+
 CHAPTER = ROOT / "book" / "08_case_study_bipedal_walker.py"
 BUDGET = 200_000
 
@@ -45,25 +38,11 @@ def publish(plan, experiment: str, seed: int, steps_done: int, episodes: list[di
             final_success: float, actor: dict | None = None):
     """A made-up run of ``experiment``, published by the run queue's own writer: evaluation rows every 5,000 steps up
     to ``steps_done`` (the last with these values), its metadata, its episode log and optionally an actor."""
-    item = next(i for i in plan.items_of(experiment) if i.run.seed == seed)
-    run = item.run
-    config = runs.ALGORITHMS[run.algo].config_class().from_dict(run.overrides)
     rows = [{"step": step, "return_mean": -50.0, "return_std": 1.0, "return_min": -51.0, "return_max": -49.0,
              "wall_time_s": step / 100, "alpha": 0.1, "success_rate": 0.0}
             for step in range(5000, steps_done + 1, 5000)]
     rows[-1].update(return_mean=final_return, success_rate=final_success)
-    key = "sac_config" if isinstance(config, SACConfig) else "config"
-    meta = {"env_id": BIPED_ID, "seed": seed, "algo": run.algo, "run": run.key, "steps_target": item.steps,
-            "steps_done": steps_done, "finished": steps_done >= item.steps, key: json.loads(json.dumps(asdict(config))),
-            "softac_version": "0", "torch": "0", "cpu": "made up", "env_steps_per_s": 100.0,
-            "wall_time_s": steps_done / 100, "cpu_time_s": steps_done / 100, "resume": "exact",
-            "command": "made up for a test"}
-    assert runs.publish(run, rows, meta, plan.results_root, actor, runs._episode_rows(episodes))
-
-
-def sac_actor() -> dict:
-    agent = SAC.for_env(make_env(BIPED_ID), SACConfig(hidden=(16, 16), batch_size=32, buffer_size=100), seed=0)
-    return runs._exported_actor(agent.state_dict())
+    publish_made_up_run(plan, experiment, seed, steps_done, rows, actor, episodes)
 
 
 def full_run(short: int, full_return: float, every_nth_success: int) -> list[dict]:
@@ -71,11 +50,6 @@ def full_run(short: int, full_return: float, every_nth_success: int) -> list[dic
     n_full = (BUDGET - 20 * short) // MAX_EPISODE_STEPS
     successes = [i % every_nth_success == 0 for i in range(n_full)] if every_nth_success else [False] * n_full
     return made_up_episodes(short, [full_return] * n_full, successes)
-
-
-@pytest.fixture
-def plan(tmp_path):
-    return runs.load_plan(results_root=tmp_path / "results")
 
 
 # ---------------------------------------------------------------------------------------------- the episode log
@@ -171,28 +145,14 @@ def test_the_table_gives_each_seed_the_iqm_over_complete_seeds_and_the_papers_li
 
 
 # ---------------------------------------------------------------------------------------------- the chapter
-def _run_chapter(monkeypatch, results_root) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    monkeypatch.setenv("SOFTAC_QUICK", "1")
-    monkeypatch.setattr(runs, "DEFAULT_RESULTS", results_root)
-    out, namespace = io.StringIO(), {}
-    with contextlib.redirect_stdout(out):
-        for cell in jupytext.read(CHAPTER).cells:
-            if cell.cell_type == "code":
-                exec(cell.source, namespace)
-    return out.getvalue()
-
-
 def test_the_chapter_tabulates_compares_and_films_what_has_been_committed(monkeypatch, plan):
-    actor = sac_actor()
+    actor = exported_actor(SAC, BIPED_ID)
     for seed, (value, every) in enumerate([(90.0, 1), (80.0, 2), (85.0, 1)]):  # SAC: most full episodes succeed
         publish(plan, "ch08-biped-sac", seed, BUDGET, full_run(250, value, every), 120.0 + 10 * seed, 90.0, actor)
     for seed, value in enumerate([20.0, 30.0, 25.0]):  # TD3: no success at all, every seed below SAC's
         publish(plan, "ch08-biped-td3", seed, BUDGET, full_run(600, value, 0), 40.0 + seed, 0.0)
     publish(plan, "ch08-biped-ddpg", 1, 50_000, made_up_episodes(100, [5.0] * 120, [False] * 120), -10.0, 0.0)
-    text = _run_chapter(monkeypatch, plan.results_root)
+    text = run_chapter(CHAPTER, monkeypatch, plan.results_root)
     assert "ch08-biped-sac: complete, softac/Biped-v0 seeds [0, 1, 2] at 200,000 steps" in text
     assert "ch08-biped-ddpg: partly run, 200,000 steps planned (softac/Biped-v0 seed 0 not started, seed 1 at " \
            "50,000, seed 2 not started)" in text
@@ -211,7 +171,7 @@ def test_the_chapter_tabulates_compares_and_films_what_has_been_committed(monkey
 
 
 def test_the_chapter_without_results_says_not_run_yet_everywhere(monkeypatch, plan):
-    text = _run_chapter(monkeypatch, plan.results_root)
+    text = run_chapter(CHAPTER, monkeypatch, plan.results_root)
     for name in ("ch08-biped-sac", "ch08-biped-ddpg", "ch08-biped-td3"):
         assert f"{name}: not run yet" in text
     assert "no episode log committed yet: nothing to check" in text and "plotted: none" in text
@@ -224,7 +184,7 @@ def test_the_chapter_rejects_an_episode_log_whose_success_did_not_reach_tf(monke
     episodes[0]["success"] = True  # a 20-step terminated episode marked a success: not the env's definition
     publish(plan, "ch08-biped-sac", 0, BUDGET, episodes, 100.0, 50.0)
     with pytest.raises(AssertionError, match=r"\('SAC', 0\)"):  # the episode-log check names the learner and seed
-        _run_chapter(monkeypatch, plan.results_root)
+        run_chapter(CHAPTER, monkeypatch, plan.results_root)
 
 
 def test_the_chapter_reads_tied_iqms_as_a_tie_not_as_the_papers_order(monkeypatch, plan):
@@ -234,7 +194,7 @@ def test_the_chapter_reads_tied_iqms_as_a_tie_not_as_the_papers_order(monkeypatc
         publish(plan, "ch08-biped-sac", seed, BUDGET, full_run(250, 90.0 + seed, 2), 120.0, 50.0)
         publish(plan, "ch08-biped-ddpg", seed, BUDGET, full_run(600, 10.0 + seed, 0), 20.0, 0.0)
         publish(plan, "ch08-biped-td3", seed, BUDGET, full_run(600, 40.0 + seed, 0), 30.0, 0.0)
-    text = _run_chapter(monkeypatch, plan.results_root)
+    text = run_chapter(CHAPTER, monkeypatch, plan.results_root)
     lines = text.splitlines()
     sr = next(line for line in lines if line.startswith("training SR (%): by IQM"))
     assert "> DDPG (0.0) = TD3 (0.0)" in sr and "ours tie where the paper orders them: not the same order" in sr

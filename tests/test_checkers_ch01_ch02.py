@@ -6,14 +6,14 @@ exercise must fail, and every other exercise of the chapter must still pass (the
 """
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from softac import grading
 from softac.grading import ch02 as ch02_checks
 
-ROOT = Path(__file__).resolve().parents[1]
+from chapter_helpers import ROOT, assert_fails_its_checker_and_only_its_own, grade_edited
+
 FILES = {"ch01": "ch01_maximum_entropy.py", "ch02": "ch02_soft_policy_iteration.py"}
 
 # (chapter, exercise, what the wrong answer does, text in the solution, the wrong text)
@@ -56,10 +56,7 @@ WRONG_ANSWERS = [
 
 
 def grade_edited_solution(tmp_path, chapter, old, new):
-    source = (ROOT / "solutions" / FILES[chapter]).read_text()
-    assert source.count(old) == 1, f"the edit {old!r} -> {new!r} no longer applies to the solution"
-    (tmp_path / FILES[chapter]).write_text(source.replace(old, new))
-    return {r.name: r for r in grading.grade(chapter, tmp_path)}
+    return grade_edited(tmp_path, chapter, ROOT / "solutions" / FILES[chapter], old, new)
 
 
 @pytest.mark.parametrize("chapter", sorted(FILES))
@@ -71,10 +68,7 @@ def test_untouched_solution_passes_every_check(chapter):
 @pytest.mark.parametrize("chapter,exercise,what,old,new", WRONG_ANSWERS,
                          ids=[f"{c}.{e}: {w}" for c, e, w, _, _ in WRONG_ANSWERS])
 def test_checker_fails_a_named_wrong_answer(tmp_path, chapter, exercise, what, old, new):
-    results = grade_edited_solution(tmp_path, chapter, old, new)
-    assert results[exercise].status == grading.FAILED, f"the {exercise} checker passed an answer that {what}"
-    others = [r for name, r in results.items() if name != exercise and r.status != grading.PASSED]
-    assert not others, grading.report(others)
+    assert_fails_its_checker_and_only_its_own(grade_edited_solution(tmp_path, chapter, old, new), exercise, what)
 
 
 def test_every_ch01_and_ch02_exercise_has_a_named_wrong_answer():

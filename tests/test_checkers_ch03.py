@@ -1,11 +1,10 @@
 """Each chapter-3 checker rejects a named wrong answer: an edited copy of the solution fails, the solution passes."""
-from pathlib import Path
-
 import pytest
 
 from softac import grading
 
-ROOT = Path(__file__).resolve().parents[1]
+from chapter_helpers import ROOT, assert_fails_its_checker_and_only_its_own, grade_edited
+
 SOLUTION = ROOT / "solutions" / "ch03_temperature.py"
 
 LOSS = "return -(log_alpha * (log_pi.detach() + target_entropy)).mean()"
@@ -46,13 +45,6 @@ WRONG_ANSWERS = {
 }
 
 
-def grade_edited_solution(tmp_path, old, new):
-    source = SOLUTION.read_text()
-    assert source.count(old) == 1, f"the solution no longer contains {old!r} exactly once"
-    (tmp_path / SOLUTION.name).write_text(source.replace(old, new))
-    return {r.name: r for r in grading.grade("ch03", tmp_path)}
-
-
 def test_every_ch03_exercise_has_a_named_wrong_answer():
     names = {r.name for r in grading.grade("ch03", ROOT / "solutions")}
     assert names == {exercise for exercise, *_ in WRONG_ANSWERS.values()}
@@ -67,15 +59,13 @@ def test_the_ch03_solution_passes(exercise):
 @pytest.mark.parametrize("wrong", list(WRONG_ANSWERS))
 def test_a_named_wrong_answer_fails_its_ch03_checker(tmp_path, wrong):
     exercise, old, new, words = WRONG_ANSWERS[wrong]
-    results = grade_edited_solution(tmp_path, old, new)
-    assert results[exercise].status == grading.FAILED, f"{wrong!r} passed the {exercise} checker"
+    results = grade_edited(tmp_path, "ch03", SOLUTION, old, new)
+    assert_fails_its_checker_and_only_its_own(results, exercise, wrong)
     assert words in results[exercise].detail, results[exercise].detail
-    others = [r for name, r in results.items() if name != exercise]
-    assert all(r.status == grading.PASSED for r in others), grading.report(others)
 
 
 def test_the_detach_check_runs_where_the_gradient_into_log_pi_is_not_zero(tmp_path):
     # without the detach, d loss / d log_pi = -log_alpha / B: zero at log_alpha = 0, so the check must use another value
     exercise, old, new, _ = WRONG_ANSWERS["temperature loss without the detach"]
-    results = grade_edited_solution(tmp_path, old, new)
+    results = grade_edited(tmp_path, "ch03", SOLUTION, old, new)
     assert "must not send gradients into log_pi" in results[exercise].detail

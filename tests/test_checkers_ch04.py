@@ -1,13 +1,13 @@
 """Every chapter 4 checker rejects a named wrong answer: grade an edited copy of the solution, expect FAILED.
 
 Each case is (exercise, what the wrong answer does, the edit that introduces it into the solution)."""
-from pathlib import Path
-
 import pytest
 
 from softac import grading
 
-ROOT = Path(__file__).resolve().parents[1]
+from chapter_helpers import (ROOT, assert_fails_its_checker_and_only_its_own, assert_the_solution_passes_every_checker,
+                             case_ids, grade_edited)
+
 SOLUTION = ROOT / "solutions" / "ch04_continuous_sac.py"
 EXERCISE = ROOT / "exercises" / "ch04_continuous_sac.py"
 
@@ -71,26 +71,15 @@ WRONG_ANSWERS = [
 ]
 
 
-def grade_edited(tmp_path, source: str, old: str, new: str) -> dict:
-    assert source.count(old) == 1, f"the edit {old!r} does not apply to exactly one place"
-    (tmp_path / SOLUTION.name).write_text(source.replace(old, new))
-    return {r.name: r for r in grading.grade("ch04", tmp_path)}
-
-
 def test_the_solution_passes_every_ch04_checker():
-    results = grading.grade("ch04", ROOT / "solutions")
-    assert {r.name for r in results} == {case[0] for case in WRONG_ANSWERS}  # every exercise has a wrong answer here
-    assert all(r.status == grading.PASSED for r in results), grading.report(results)
+    assert_the_solution_passes_every_checker("ch04", WRONG_ANSWERS)
 
 
-@pytest.mark.parametrize("name,wrong,old,new", WRONG_ANSWERS, ids=[f"{c[0]}: {c[1]}" for c in WRONG_ANSWERS])
+@pytest.mark.parametrize("name,wrong,old,new", WRONG_ANSWERS, ids=case_ids(WRONG_ANSWERS))
 def test_a_named_wrong_answer_fails_its_checker_and_only_its_own(tmp_path, name, wrong, old, new):
-    results = grade_edited(tmp_path, SOLUTION.read_text(), old, new)
-    assert results[name].status == grading.FAILED, f"{name} passed with the wrong answer: {wrong}"
-    others = [r for r in results.values() if r.name != name]
-    assert all(r.status == grading.PASSED for r in others), grading.report(others)
+    assert_fails_its_checker_and_only_its_own(grade_edited(tmp_path, "ch04", SOLUTION, old, new), name, wrong)
 
 
 def test_the_exercises_bug_marked_fixed_but_left_in_fails(tmp_path):
-    results = grade_edited(tmp_path, EXERCISE.read_text(), "FIXED = False", "FIXED = True")
+    results = grade_edited(tmp_path, "ch04", EXERCISE, "FIXED = False", "FIXED = True")
     assert results["find_the_silent_bug"].status == grading.FAILED  # done = terminated or truncated

@@ -1,12 +1,11 @@
 """Each chapter 5 checker rejects a named wrong answer: an edited copy of the solution fails that exercise."""
-from pathlib import Path
-
 import pytest
 
 from softac import grading
 
-ROOT = Path(__file__).resolve().parents[1]
-SOLUTION = (ROOT / "solutions" / "ch05_mujoco.py").read_text()
+from chapter_helpers import ROOT, case_ids, grade_edited
+
+SOLUTION = ROOT / "solutions" / "ch05_mujoco.py"
 
 WRONG_ANSWERS = {
     "interquartile_mean": {
@@ -50,7 +49,7 @@ CASES = [(name, what, edit) for name, answers in WRONG_ANSWERS.items() for what,
 
 def test_the_unedited_solution_passes_every_ch05_checker(tmp_path):
     # so that a wrong answer's failure below is the checker catching it, not the checker failing on anything
-    (tmp_path / "ch05_mujoco.py").write_text(SOLUTION)
+    (tmp_path / SOLUTION.name).write_text(SOLUTION.read_text())
     assert {r.name: r.status for r in grading.grade("ch05", tmp_path)} == {
         name: grading.PASSED for name, _ in grading.checks_for("ch05")}
 
@@ -59,10 +58,7 @@ def test_every_ch05_exercise_has_a_named_wrong_answer():
     assert set(WRONG_ANSWERS) == {name for name, _ in grading.checks_for("ch05")}
 
 
-@pytest.mark.parametrize("name, what, edit", CASES, ids=[f"{name}: {what}" for name, what, _ in CASES])
+@pytest.mark.parametrize("name, what, edit", CASES, ids=case_ids(CASES))
 def test_a_named_wrong_answer_fails_its_checker(name, what, edit, tmp_path):
-    old, new = edit
-    assert SOLUTION.count(old) == 1, f"the edit for {what!r} no longer matches the solution"
-    (tmp_path / "ch05_mujoco.py").write_text(SOLUTION.replace(old, new))
-    results = {r.name: r for r in grading.grade("ch05", tmp_path)}
+    results = grade_edited(tmp_path, "ch05", SOLUTION, *edit)
     assert results[name].status == grading.FAILED, f"{what} passed the {name} checker"

@@ -1,13 +1,11 @@
 """Every chapter 8 checker rejects a named wrong answer: grade an edited copy of the solution, expect FAILED.
 
 Each case is (exercise, what the wrong answer does, the edit that introduces it into the solution)."""
-from pathlib import Path
-
 import pytest
 
-from softac import grading
+from chapter_helpers import (ROOT, assert_fails_its_checker_and_only_its_own, assert_the_solution_passes_every_checker,
+                             assert_the_untouched_exercises_are_not_attempted, case_ids, grade_edited)
 
-ROOT = Path(__file__).resolve().parents[1]
 SOLUTION = ROOT / "solutions" / "ch08_biped_walker.py"
 
 REWARD = "v_x - 3.0 * p_y**2 - 50.0 * p_z**2 + 25.0 * Ts_over_Tf - 0.02 * np.sum(tau**2)"
@@ -62,35 +60,21 @@ WRONG_ANSWERS = [
 ]
 
 
-def grade_edited(tmp_path, source: str, old: str, new: str) -> dict:
-    assert source.count(old) == 1, f"the edit {old!r} does not apply to exactly one place"
-    (tmp_path / SOLUTION.name).write_text(source.replace(old, new))
-    return {r.name: r for r in grading.grade("ch08", tmp_path)}
-
-
 def test_the_solution_passes_every_ch08_checker():
     assert REWARD in SOLUTION.read_text()  # the edits below are made on this line
-    results = grading.grade("ch08", ROOT / "solutions")
-    assert {r.name for r in results} == {case[0] for case in WRONG_ANSWERS}  # every exercise has a wrong answer here
-    assert all(r.status == grading.PASSED for r in results), grading.report(results)
+    assert_the_solution_passes_every_checker("ch08", WRONG_ANSWERS)
 
 
 def test_the_untouched_exercises_are_not_attempted():
-    results = grading.grade("ch08", ROOT / "exercises")
-    assert {r.name for r in results} == {case[0] for case in WRONG_ANSWERS}
-    assert all(r.status == grading.NOT_ATTEMPTED for r in results), grading.report(results)
+    assert_the_untouched_exercises_are_not_attempted("ch08", WRONG_ANSWERS)
 
 
-@pytest.mark.parametrize("name,wrong,old,new", WRONG_ANSWERS, ids=[f"{c[0]}: {c[1]}" for c in WRONG_ANSWERS])
+@pytest.mark.parametrize("name,wrong,old,new", WRONG_ANSWERS, ids=case_ids(WRONG_ANSWERS))
 def test_a_named_wrong_answer_fails_its_checker_and_only_its_own(tmp_path, name, wrong, old, new):
-    results = grade_edited(tmp_path, SOLUTION.read_text(), old, new)
-    assert results[name].status == grading.FAILED, f"{name} passed with the wrong answer: {wrong}"
-    others = [r for r in results.values() if r.name != name]
-    assert all(r.status == grading.PASSED for r in others), grading.report(others)
+    assert_fails_its_checker_and_only_its_own(grade_edited(tmp_path, "ch08", SOLUTION, old, new), name, wrong)
 
 
 def test_the_empty_list_failure_says_a_value_error_was_expected(tmp_path):
-    source = SOLUTION.read_text()
     old = "    if not outcomes:\n        raise ValueError(\"success_rate needs at least one episode (TE = 0)\")\n"
-    results = grade_edited(tmp_path, source, old, "")
+    results = grade_edited(tmp_path, "ch08", SOLUTION, old, "")
     assert "a ValueError" in results["success_rate"].detail and "ZeroDivisionError" in results["success_rate"].detail
