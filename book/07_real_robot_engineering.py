@@ -87,8 +87,8 @@ from softac.buffer import ReplayBuffer
 from softac.distributions import squashed_sample
 from softac.envs import make_env
 from softac.plotting import plot_learning_curves
-from softac.results import (against_reference, experiment_state, exported_actors, history_verdict, statistics_at,
-                            variant_table)
+from softac.results import (against_reference, experiment_state, exported_actors, history_verdict, rank_comparison,
+                            statistics_at, variant_table)
 from softac.robot import deploy, metrics, noise, perturb, relabel, wrappers
 from softac.robot.async_sampling import AsyncTrainer, SimulatedControlPeriod, allowed_updates
 from softac.runs import load_plan
@@ -929,11 +929,61 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 
 # %% [markdown]
 # What this measures: that the data is reused correctly, every stored reward being the new function's. What it does
-# not measure: whether relabel-and-continue learns the new task faster than starting over. `benchmarks/relabel.py`
-# runs that comparison at equal new environment steps, with three arms: relabel and continue, continue with the stale
-# rewards (what relabelling itself adds), and start over, all evaluated under the new reward
-# (`OMP_NUM_THREADS=1 python benchmarks/relabel.py --pretrain 10000 --steps 5000 --seeds 0 1 2`). No result of it is
-# committed in `book/results/`, so the chapter claims nothing about it.
+# not measure: whether relabel-and-continue learns the new task faster than starting over.
+#
+# ### The queue's experiment: relabel and continue, against starting over
+#
+# The run plan trains SAC on Hopper-v5 for 50k steps with a buffer that keeps `x_velocity` and `reward_survive`
+# (`ch07-relabel-source`, three seeds), then continues each run for 30k steps on `softac/Hopper-speed1-v0` in two
+# ways, every stored reward relabelled (`ch07-relabel`) or the old rewards kept (`ch07-relabel-stale`, which
+# isolates what relabelling itself adds), against 30k steps on the new task from scratch (`ch07-relabel-restart`,
+# random phase included). A continuation is a run of its own (`start_from` in the plan): the queue loads its source's
+# checkpoint, relabels it, evaluates the old policy under the new reward (0 new steps), and trains on. All are
+# evaluated under the new reward, at equal *new* environment steps. The claim that could fail: relabel-and-continue
+# is ahead of starting over at 5k and at 30k new steps, and ahead of the stale continuation. The reading is generated
+# from the committed numbers, whichever way it goes (`benchmarks/relabel.py` runs a short version of the same
+# three arms outside the queue).
+
+# %%
+reuse_names = ("ch07-relabel-source", "ch07-relabel", "ch07-relabel-stale", "ch07-relabel-restart")
+for name in reuse_names:
+    print(experiment_state(plan, name).note())
+SPEED1 = "softac/Hopper-speed1-v0"
+source_steps = plan.items_of("ch07-relabel-source")[0].steps
+reuse_arms = {"relabel and continue": ("ch07-relabel", source_steps), "continue, stale rewards": (
+    "ch07-relabel-stale", source_steps), "start over": ("ch07-relabel-restart", 0)}  # label: (experiment, offset)
+reuse_results = {label: plan.results(name) for label, (name, _) in reuse_arms.items()}
+new_steps = plan.items_of("ch07-relabel-restart")[0].steps
+reuse_stats = {}
+for at in (5_000, new_steps):
+    variants = {label: (reuse_results[label], SPEED1, offset + at) for label, (_, offset) in reuse_arms.items()}
+    print(f"\nafter {at:,} new environment steps on {SPEED1} (a continuation's step count includes its source's "
+          f"{source_steps:,}):")
+    print(variant_table(variants))
+    reuse_stats[at] = {label: statistics_at(results[env_id], step) if env_id in results else None
+                       for label, (results, env_id, step) in variants.items()}
+    for other in ("start over", "continue, stale rewards"):
+        print(rank_comparison("relabel and continue", reuse_stats[at]["relabel and continue"], other,
+                              reuse_stats[at][other]))
+
+fig, ax = plt.subplots(figsize=(7, 3.6))
+drawn = []
+for label, (name, offset) in reuse_arms.items():
+    if SPEED1 in reuse_results[label]:
+        run_ = reuse_results[label][SPEED1]
+        plot_learning_curves(ax, run_["steps"] - offset, run_["returns"], label=f"{label}, seeds {run_['seeds']}")
+        drawn.append(label)
+ax.set(title="Hopper asked to run at 1 m/s: reusing the old data or starting over", xlabel="new environment steps",
+       ylabel="deterministic return (new reward)")
+ax.xaxis.set_major_formatter(THOUSANDS)
+if len(drawn) < len(reuse_arms):
+    ax.text(0.5, 0.05, "not run yet: " + ", ".join(v for v in reuse_arms if v not in drawn), ha="center", fontsize=7,
+            transform=ax.transAxes)
+if drawn:
+    ax.legend(fontsize=7)
+plt.tight_layout()
+plt.show()
+print("plotted:", drawn)
 #
 # ## 6. Robustness without more learning
 #
@@ -1082,8 +1132,9 @@ else:
 # * **Latency and history**: a one-step delay makes the plain observation non-Markovian, shown on two episodes that
 #   share $o_1$ and part at $o_2$; the history holds the pending command. Whether it pays on Hopper is read from the
 #   queue's runs, in the sentence above.
-# * **Data reuse**: relabelled rewards equal the new environment's, exactly; the benefit of reusing them is not
-#   measured in this chapter.
+# * **Data reuse**: relabelled rewards equal the new environment's, exactly. Whether reusing them pays is read from
+#   the queue's three arms (three seeds each) in the sentences of section 5; three seeds order two arms only when
+#   every seed of one beats every seed of the other.
 # * **Robustness**: one SAC Ant actor's returns under each perturbation, a few episodes each: a description of that
 #   actor. The source's claim, that entropy maximisation makes policies robust, needs the SAC-against-TD3 comparison,
 #   and three actors each can show a difference in how far each falls but not establish one.

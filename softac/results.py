@@ -719,7 +719,7 @@ def exported_actors(plan, experiment: str) -> dict[tuple[str, int], Path]:
     for item in plan.items_of(experiment):
         stem = plan.results_root / item.run.key
         actor = stem.with_name(stem.name + "_actor.pt")
-        if actor.exists() and stem.with_suffix(".json").exists():
+        if actor.exists() and stem.with_name(stem.name + ".json").exists():
             found[(item.run.env_id, item.run.seed)] = actor
     return dict(sorted(found.items()))
 

@@ -31,7 +31,7 @@ import sys
 import time
 import tomllib
 import uuid
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -47,13 +47,19 @@ def softac_trainer(run: "Run", config):
     """softac's own loop, for every agent of softac.baselines.AGENTS: the config's type picks the agent."""
     from softac.train import Trainer
 
-    return Trainer(run.env_id, seed=run.seed, config=config, capacity=run.steps)
+    return Trainer(run.env_id, seed=run.seed, config=config, capacity=run.steps, info_keys=run.info_keys)
 
 
 def _sb3_trainer(run: "Run", config):
     from softac.sb3 import sb3_trainer  # imported here, so that softac works without Stable-Baselines3
 
     return sb3_trainer(run, config)
+
+
+def _async_trainer(run: "Run", config):
+    from softac.robot.async_sampling import async_trainer  # chapter 7: a sampler process beside the learner
+
+    return async_trainer(run, config)
 
 
 def _ppo_trainer(run: "Run", config):
@@ -89,27 +95,30 @@ ALGORITHMS = {
     "sac-v1": Algorithm(softac_trainer, "softac.baselines:SACv1Config"),
     "ppo": Algorithm(_ppo_trainer, "softac.ppo:PPOConfig"),
     "sac-beta": Algorithm(softac_trainer, "softac.beta:SACBetaConfig"),
+    "sac-async": Algorithm(_async_trainer, "softac.robot.async_sampling:AsyncSACConfig"),
 }
 # algorithms whose training state cannot be checkpointed (SB3 saves only by pickling, which the book never loads):
 # a stopped run of one starts over from step 0, and the queue does not start one that the deadline would cut short
-RESTARTS = {"sb3-sac"}
+RESTARTS = {"sb3-sac", "sac-async"}  # sac-async: the sampler's environment and noise live in its own process
 # algorithms whose actor can be exported as plain tensors (``export_actor = true``): checked when the plan loads,
 # not when a run finishes hours later (an SB3 run cannot resume, so a failed export would lose the whole run)
-EXPORTS_ACTOR = {"sac", "sac-beta", "td3", "ddpg"}
+EXPORTS_ACTOR = {"sac", "sac-beta", "td3", "ddpg", "sac-async"}  # sac-async: the learner's agent is a SAC
 # what each learner's deterministic evaluation action is (SAC and SAC v1: tanh of the Gaussian's mean)
 EVALUATION_ACTION = {"ddpg": "the actor's output, no exploration noise", "td3": "the actor's output, no exploration noise",
                      "ppo": "the Gaussian's mean, clipped to the box", "sac-beta": "the Beta's mean"}
 # the plan's diagnostic options (softac.diagnostics), each adding columns to every evaluation row, and the learners
 # each applies to: the overestimation needs a Q critic, stochastic evaluation a stochastic policy with SAC's policy()
-DIAGNOSTICS = {"measure_overestimation": {"sac", "sac-v1", "sac-beta", "td3", "ddpg"},
-               "eval_stochastic": {"sac", "sac-v1", "sac-beta"}}
+DIAGNOSTICS = {"measure_overestimation": {"sac", "sac-v1", "sac-beta", "td3", "ddpg", "sac-async"},
+               "eval_stochastic": {"sac", "sac-v1", "sac-beta", "sac-async"}}
 # seed offsets of the diagnostics' own environments and noise (the deterministic evaluation uses seed + 10,000 +
 # step): past any step count of the plan, so that no diagnostic episode starts where an evaluation episode does
 OVERESTIMATION_SEED, STOCHASTIC_NOISE_SEED = 3_000_000, 4_000_000
 EXPERIMENT_KEYS = {"name", "chapter", "algo", "envs", "seeds", "steps", "priority", "config", "results",
                    "eval_every", "eval_episodes", "checkpoint_every", "export_actor", "log_episodes", "description",
-                   *DIAGNOSTICS}
-# learners whose trainer keeps the log of its training episodes (softac.train.Trainer.episodes)
+                   "info_keys", "start_from", "relabel", *DIAGNOSTICS}
+# learners whose trainer keeps the log of its training episodes (softac.train.Trainer.episodes); the same learners
+# (softac.train.Trainer's) can keep info values in their buffer (``info_keys``) and continue another run
+# (``start_from``, chapter 7's data reuse)
 LOGS_EPISODES = {"sac", "sac-v1", "sac-beta", "td3", "ddpg"}
 DEFAULT_KEYS = {"algo", "eval_every", "eval_episodes", "checkpoint_every", "priority"}
 
@@ -145,6 +154,10 @@ class Run:
     measure_overestimation: bool = False  # the rows get q_estimate, mc_return, soft_mc_return, bias, mc_states
     eval_stochastic: bool = False  # the rows get return_stochastic_mean, return_stochastic_std
     log_episodes: bool = False  # publish <run>_episodes.csv: every training episode's end step, return, length, ...
+    info_keys: tuple = ()  # the environment's info values the replay buffer keeps (for relabelling its rewards)
+    start_from: str = ""  # a continuation: the key of the run whose checkpoint at start_steps it starts from
+    start_steps: int = 0
+    relabel: bool = False  # a continuation on a reward variant: recompute every stored reward first (eq. relabel)
 
     @property
     def key(self) -> str:
@@ -158,6 +171,10 @@ class Run:
         """What makes two runs the same run (a checkpoint from a different one must not be resumed)."""
         fingerprint = {"algo": self.algo, "env_id": self.env_id, "seed": self.seed, "config": self.overrides,
                        "eval_every": self.eval_every, "eval_episodes": self.eval_episodes}
+        if self.info_keys:
+            fingerprint["info_keys"] = list(self.info_keys)
+        if self.start_from:
+            fingerprint |= {"start_from": self.start_from, "start_steps": self.start_steps, "relabel": self.relabel}
         # a diagnostic changes the rows, not the training; named only when on, so that the checkpoints of runs
         # without one keep the fingerprint they were made with
         return fingerprint | {option: True for option in DIAGNOSTICS if getattr(self, option)}
@@ -320,13 +337,27 @@ def load_plan(path=None, results_root=None) -> Plan:
             if spec.get(option, False) and spec["algo"] not in learners:
                 fail(f"{option} = true, but it does not apply to {spec['algo']!r} (only {', '.join(sorted(learners))})",
                      option)
+        info_keys = spec.get("info_keys", [])
+        if not (isinstance(info_keys, list) and all(isinstance(k, str) and k for k in info_keys)
+                and len(set(info_keys)) == len(info_keys)):
+            fail(f"info_keys must be a list of distinct names of the environment's info values, got {info_keys!r}",
+                 "info_keys")
+        if info_keys and spec["algo"] not in LOGS_EPISODES:
+            fail(f"info_keys: a {spec['algo']!r} learner's buffer cannot keep info values "
+                 f"(only {', '.join(sorted(LOGS_EPISODES))})", "info_keys")
+        source = _continuation_source(spec, experiments, fail)
+        if source is not None:
+            info_keys = source.get("info_keys", [])  # the buffer it continues keeps what the source's kept
         experiments[name] = spec
         for env_id in spec["envs"]:
             for seed in spec["seeds"]:
+                source_key = f"{source['results']}/{source['envs'][0]}_seed{seed}" if source is not None else ""
                 run = Run(spec["results"], env_id, seed, spec["algo"], json.dumps(spec.get("config", {}), sort_keys=True),
                           spec["eval_every"], spec["eval_episodes"], spec["checkpoint_every"], spec["steps"],
                           bool(spec.get("export_actor", False)), **{o: spec.get(o, False) for o in DIAGNOSTICS},
-                          log_episodes=bool(spec.get("log_episodes", False)))
+                          log_episodes=bool(spec.get("log_episodes", False)), info_keys=tuple(info_keys),
+                          start_from=source_key, start_steps=source["steps"] if source is not None else 0,
+                          relabel=bool(spec.get("relabel", False)))
                 if run.key in runs:
                     first = runs[run.key]
                     if first.fingerprint() != run.fingerprint() or first.checkpoint_every != run.checkpoint_every:
@@ -338,7 +369,59 @@ def load_plan(path=None, results_root=None) -> Plan:
                 items.append(Item(name, int(spec["chapter"]), run, spec["steps"], int(spec["priority"])))
     # every item refers to its run's final definition (largest step count, actor export if anyone asks)
     items = [Item(i.experiment, i.chapter, runs[i.run.key], i.steps, i.priority) for i in items]
+    for run in runs.values():  # a continuation needs its source's checkpoint at start_steps: the newest one kept
+        if run.start_from and runs[run.start_from].steps != run.start_steps:
+            raise PlanError(f"{path}: run {run.key} starts from {run.start_from} at {run.start_steps:,} steps, but "
+                            f"another experiment trains that run on to {runs[run.start_from].steps:,}, past the "
+                            "checkpoint it needs")
     return Plan(path, items, experiments, Path(results_root) if results_root is not None else DEFAULT_RESULTS)
+
+
+def _continuation_source(spec: dict, experiments: dict, fail) -> dict | None:
+    """The experiment a continuation (``start_from = "name"``) starts from, checked: an earlier experiment of the
+    same learner on one environment, with every seed the continuation has, fewer steps than its ``steps`` (a step
+    count, as the Trainer counts: the source's steps included), and the source's config (the checkpoint's)."""
+    if "relabel" in spec and not isinstance(spec["relabel"], bool):
+        fail(f"relabel must be true or false, got {spec['relabel']!r}", "relabel")
+    if "start_from" not in spec:
+        if spec.get("relabel", False):
+            fail("relabel = true needs start_from (the run whose stored transitions are relabelled)", "relabel")
+        return None
+    name = spec["start_from"]
+    if name not in experiments:
+        fail(f"start_from names {name!r}, which is not an earlier experiment of the plan", "start_from")
+    source = experiments[name]
+    if "start_from" in source:
+        fail(f"start_from: {name!r} is itself a continuation; start from the run it continues", "start_from")
+    if spec["algo"] not in LOGS_EPISODES or spec["algo"] != source["algo"]:
+        fail(f"start_from: a continuation trains the source's learner with softac's Trainer; here algo "
+             f"{spec['algo']!r}, the source's {source['algo']!r}", "start_from")
+    if len(source["envs"]) != 1:
+        fail(f"start_from: {name!r} has {len(source['envs'])} environments; a source must have one", "start_from")
+    missing = sorted(set(spec["seeds"]) - set(source["seeds"]))
+    if missing:
+        fail(f"start_from: {name!r} has no seeds {missing}", "seeds")
+    if spec.get("steps", 0) <= source["steps"]:
+        fail(f"steps ({spec['steps']:,}) counts from the source's start, so it must exceed the source's "
+             f"{source['steps']:,}", "steps")
+    if "config" in spec and spec["config"] != source.get("config", {}):
+        fail("a continuation trains with its source's config (its checkpoint's); leave config out", "config")
+    spec["config"] = source.get("config", {})
+    if "info_keys" in spec:
+        fail("a continuation keeps its source's info_keys; leave them out", "info_keys")
+    if spec.get("relabel", False):
+        from softac.robot.relabel import reward_of
+
+        for env_id in spec["envs"]:
+            try:
+                keys = reward_of(env_id).info_keys
+            except ValueError as err:
+                fail(f"relabel = true: {err}", "envs")
+            absent = [k for k in keys if k not in source.get("info_keys", [])]
+            if absent:
+                fail(f"relabel = true: {env_id}'s reward reads info values {absent} that {name!r} does not keep "
+                     "(add them to its info_keys)", "relabel")
+    return source
 
 
 # ---------------------------------------------------------------------------------------------- one run's files
@@ -474,8 +557,8 @@ def publish(run: Run, rows: list[dict], meta: dict, results_root: Path = DEFAULT
             _replace_file(stem.with_name(stem.name + "_actor.pt"), lambda f: torch.save(actor, f))
         if episodes is not None:
             _replace_file(stem.with_name(stem.name + "_episodes.csv"), lambda f: f.write(_plain_csv(episodes).encode()))
-        _replace_file(stem.with_suffix(".csv"), lambda f: f.write(_rows_csv(rows).encode()))
-        _replace_file(stem.with_suffix(".json"), lambda f: f.write((json.dumps(meta, indent=2) + "\n").encode()))
+        _replace_file(stem.with_name(stem.name + ".csv"), lambda f: f.write(_rows_csv(rows).encode()))
+        _replace_file(stem.with_name(stem.name + ".json"), lambda f: f.write((json.dumps(meta, indent=2) + "\n").encode()))
         return True
     finally:
         os.close(folder)  # releases the lock
@@ -552,9 +635,13 @@ def _meta(run: Run, trainer, rows, wall: float, uid: str, target: int, resumes: 
             "wall_time_s": round(wall, 1), "env_steps_per_s": round(done / wall, 1) if wall else None,
             "cpu_time_s": round(cpu, 1), "core_hours": round(cpu / 3600, 3),  # CPU time: fair under contention
             "checkpoint_every": run.checkpoint_every, "resume": "none (restarts)" if run.algo in RESTARTS else
-            "exact" if all(r == "exact" for r in resumes) else
+            "exact" if all(r == "exact" for r in resumes if not r.startswith("continued from")) else
             "approximate (the environment's state could not be captured; resumed with a fresh episode)",
             "resumes": resumes, "run_uid": uid,
+            **({"start_from": {"run": run.start_from, "steps": run.start_steps, "relabel": run.relabel}}
+               if run.start_from else {}),
+            **({"info_keys": list(run.info_keys)} if run.info_keys else {}),
+            **getattr(trainer, "extra_meta", dict)(),  # what a learner measures of itself (chapter 7's policy lag)
             **({"diagnostics": _diagnostics_meta(run)} if any(getattr(run, o) for o in DIAGNOSTICS) else {}),
             "command": f"softac runs work --only '{run.key}'"}
 
@@ -607,17 +694,54 @@ def work_on(run: Run, target: int, stop: Stop, results_root: Path = DEFAULT_RESU
     """Train ``run`` from its newest good checkpoint up to ``target`` steps (or until ``stop()``), checkpointing
     every ``run.checkpoint_every`` steps and when stopped; publish its results at every checkpoint.
     The caller holds the run's lock. Returns the metadata of the last checkpoint."""
-    from softac.envs import make_env
-    from softac.train import evaluate
-
     files = RunFiles(run, root)
     config = ALGORITHMS[run.algo].config_class().from_dict(run.overrides)
     restarts = run.algo in RESTARTS  # no checkpoints: starts at step 0, and what an earlier attempt did is dropped
     if restarts:
         _check_time_to_finish(run, target, stop, results_root)
-    trainer = ALGORITHMS[run.algo](run, config)
-    rows, wall_before, cpu_before, uid, resumes = [], 0.0, 0.0, uuid.uuid4().hex, []
     saved = None if restarts else files.load()
+    continued = saved is None and bool(run.start_from)  # a continuation's first start: from its source's checkpoint
+    trainer = _continuation(run, config, root) if continued else ALGORITHMS[run.algo](run, config)
+    try:
+        return _train(run, target, stop, results_root, files, config, trainer, saved, continued, report)
+    finally:
+        close = getattr(trainer, "close", None)  # a learner with processes of its own (chapter 7's sampler)
+        if close is not None:
+            close()
+
+
+def _continuation(run: Run, config, root: Path | None):
+    """A continuation's Trainer: its source run's checkpoint at ``run.start_steps`` on ``run.env_id``, every stored
+    reward recomputed under that environment's reward if ``run.relabel`` (eq. relabel), else kept as stored."""
+    from softac.robot.relabel import checkpoint_config, continue_with_reward, trainer_from_checkpoint
+
+    results, name = run.start_from.split("/", 1)  # "<results>/<env id>_seed<seed>"; results has no "/"
+    source = RunFiles(replace(run, results=results, env_id=name.rsplit("_seed", 1)[0], start_from=""), root)
+    saved = source.load()
+    if saved is None or saved[2].get("steps_done") != run.start_steps:
+        found = "no checkpoint" if saved is None else f"a checkpoint at {saved[2].get('steps_done'):,} steps"
+        raise RunSkipped(f"it starts from {run.start_from} at {run.start_steps:,} steps, and {source.folder} holds "
+                         f"{found} (finish that run on this machine first)")
+    state = saved[0]
+    if checkpoint_config(state) != config:
+        raise PlanError(f"{run.key}: the checkpoint of {run.start_from} was made with another config "
+                        f"({checkpoint_config(state)}) than the plan's ({config})")
+    if run.relabel:
+        return continue_with_reward(state, run.env_id, seed=run.seed, capacity=run.steps)
+    return trainer_from_checkpoint(state, run.env_id, seed=run.seed, capacity=run.steps)
+
+
+def _train(run: Run, target: int, stop: Stop, results_root: Path, files: RunFiles, config, trainer, saved,
+           continued: bool, report) -> dict:
+    """work_on's body, with the trainer made: resume it, train, evaluate, checkpoint and publish."""
+    from softac.envs import make_env
+    from softac.train import evaluate
+
+    restarts = run.algo in RESTARTS
+    rows, wall_before, cpu_before, uid, resumes = [], 0.0, 0.0, uuid.uuid4().hex, []
+    if continued:
+        resumes = [f"continued from {run.start_from} at {run.start_steps:,} steps"
+                   f"{', rewards relabelled' if run.relabel else ', rewards as stored'}"]
     if saved is not None:
         trainer_state, rows, meta = saved
         if meta.get("fingerprint") != run.fingerprint():
@@ -633,13 +757,27 @@ def work_on(run: Run, target: int, stop: Stop, results_root: Path = DEFAULT_RESU
     eval_env = make_env(run.env_id)
     start = time.perf_counter()
 
-    cpu_start = time.process_time()  # one thread per worker: the core-time this run has used
+    # one thread per worker: the core-time this run has used (and a learner's own processes': chapter 7's sampler)
+    cpu_time = lambda: time.process_time() + getattr(trainer, "extra_cpu_time_s", lambda: 0.0)()  # noqa: E731
+    cpu_start = cpu_time()
     last = {"step": trainer.step_count, "time": time.perf_counter(), "cpu": cpu_start}
+
+    def evaluation_row(step: int) -> dict:
+        successes = []  # an env with a success criterion (the biped) reports info["success"] at an episode's end
+        returns = evaluate(trainer.agent, eval_env, run.eval_episodes, seed=run.seed + 10_000 + step,
+                           successes=successes)
+        success = {"success_rate": round(100.0 * float(np.mean(successes)), 1)} if successes else {}
+        return {"step": step, "return_mean": round(float(returns.mean()), 2),
+                "return_std": round(float(returns.std()), 2), "return_min": round(float(returns.min()), 2),
+                "return_max": round(float(returns.max()), 2),
+                "wall_time_s": round(wall_before + time.perf_counter() - start, 1),
+                "alpha": round(float(getattr(trainer.agent, "alpha", float("nan"))), 5),
+                **success, **diagnostic_columns(run, trainer.agent, eval_env, step)}
 
     def checkpoint():
         now = time.perf_counter()
         wall = wall_before + now - start
-        cpu_now = time.process_time()
+        cpu_now = cpu_time()
         meta = _meta(run, trainer, rows, wall, uid, target, resumes, cpu_before + cpu_now - cpu_start)
         meta["fingerprint"] = run.fingerprint()
         learning_from = getattr(config, "random_steps", 0)  # PPO learns from its first rollout
@@ -656,20 +794,13 @@ def work_on(run: Run, target: int, stop: Stop, results_root: Path = DEFAULT_RESU
         return meta
 
     meta = None
+    if continued:  # where the continuation starts: the source's policy under this run's environment (0 new steps)
+        rows.append(evaluation_row(trainer.step_count))
     while trainer.step_count < target and not stop():
         trainer.step()
         step = trainer.step_count
         if step % run.eval_every == 0:
-            successes = []  # an env with a success criterion (the biped) reports info["success"] at an episode's end
-            returns = evaluate(trainer.agent, eval_env, run.eval_episodes, seed=run.seed + 10_000 + step,
-                               successes=successes)
-            success = {"success_rate": round(100.0 * float(np.mean(successes)), 1)} if successes else {}
-            rows.append({"step": step, "return_mean": round(float(returns.mean()), 2),
-                         "return_std": round(float(returns.std()), 2), "return_min": round(float(returns.min()), 2),
-                         "return_max": round(float(returns.max()), 2),
-                         "wall_time_s": round(wall_before + time.perf_counter() - start, 1),
-                         "alpha": round(float(getattr(trainer.agent, "alpha", float("nan"))), 5),
-                         **success, **diagnostic_columns(run, trainer.agent, eval_env, step)})
+            rows.append(evaluation_row(step))
         if step % run.checkpoint_every == 0 and step < target:
             meta = checkpoint()
         if report is not None:
@@ -744,11 +875,18 @@ def run_progress(run: Run, results_root: Path = DEFAULT_RESULTS, root: Path | No
             "last_return": last, "checkpoint": local is not None, "returns": returns}  # returns: (step, mean)
 
 
+def _waiting(run: Run, progress: dict[str, dict]) -> bool:
+    """A continuation not yet started whose source run has not reached the checkpoint it starts from."""
+    return bool(run.start_from) and progress[run.key]["steps_done"] == 0 and (
+        progress[run.start_from]["steps_done"] < run.start_steps)
+
+
 def _order(plan: Plan, progress: dict[str, dict]) -> list[Item]:
     """Unfinished items: partly done runs first, then by priority, then in plan order. A run resting exactly at
     an earlier experiment's step count (a finished 100k run that a 300k experiment extends) is not partly done."""
     position = {id(item): i for i, item in enumerate(plan.items)}
-    todo = [item for item in plan.items if progress[item.run.key]["steps_done"] < item.steps]
+    todo = [item for item in plan.items if progress[item.run.key]["steps_done"] < item.steps
+            and not _waiting(item.run, progress)]
     milestones: dict[str, set] = {}
     for item in plan.items:
         milestones.setdefault(item.run.key, set()).add(item.steps)
@@ -786,8 +924,10 @@ def status_table(plan: Plan, root: Path | None = None) -> str:
         rate = rate or (np.median(same_env) if same_env else None)
         rate = rate or (np.median(every_rate) if every_rate else None)
         spent = p["cpu_time_s"] * done / p["steps_done"] / 3600 if p["steps_done"] else 0.0
-        left = (item.steps - done) / rate / 3600 if rate else float("nan")
-        state = "finished" if finished else ("partial" if done else "to do")
+        begins = item.run.start_steps if item.run.start_from else 0  # a continuation trains from its source's steps
+        left = (item.steps - max(done, begins)) / rate / 3600 if rate else float("nan")
+        state = "finished" if finished else ("partial" if done else "waiting" if _waiting(item.run, progress)
+                                             else "to do")
         if not finished and done and not p["checkpoint"]:
             state = "restart"  # results measured, but no checkpoint on this machine to continue from
             left = item.steps / rate / 3600 if rate else float("nan")
@@ -1028,7 +1168,7 @@ def _ray_task(run_fields: dict, target: int, deadline: float | None, root: str):
         stem = scratch / run.key
         actor_path = stem.with_name(stem.name + "_actor.pt")
         actor = torch.load(actor_path, weights_only=True) if actor_path.exists() else None
-        rows = list(csv.DictReader(stem.with_suffix(".csv").open()))
+        rows = list(csv.DictReader(stem.with_name(stem.name + ".csv").open()))
         return {"run": run_fields, "rows": rows, "meta": meta_without_fingerprint(meta), "actor": actor}
     finally:
         lock.close()

@@ -1,0 +1,174 @@
+"""The run queue's continuations (chapter 7's data reuse): a run that starts from another run's checkpoint on a
+reward variant, its stored rewards relabelled (eq. relabel) or kept; its buffer keeps the plan's info values; it
+waits for its source, resumes exactly, and bad plans are clear errors."""
+import csv
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from softac import runs
+from softac.checkpoint import load_verified
+from softac.robot.relabel import PendulumReward, continue_with_reward, reward_of
+
+TINY = '{ hidden = [32, 32], random_steps = 150, batch_size = 64, buffer_size = 5000 }'
+
+
+def write_plan(folder: Path, source_env="Pendulum-v1", new_env="softac/Pendulum-torque0.1-v0", source_steps=300,
+               steps=500, info_keys="[]", continuation="relabel = true", start_from='"old"', extra="") -> Path:
+    plan = folder / "plan.toml"
+    plan.write_text(textwrap.dedent(f"""\
+        [defaults]
+        eval_every = 100
+        eval_episodes = 2
+        checkpoint_every = 100
+
+        [[experiment]]
+        name = "old"
+        chapter = 7
+        results = "old"
+        envs = ["{source_env}"]
+        seeds = [0]
+        steps = {source_steps}
+        info_keys = {info_keys}
+        config = {TINY}
+
+        [[experiment]]
+        name = "new"
+        chapter = 7
+        results = "new"
+        envs = ["{new_env}"]
+        seeds = [0]
+        steps = {steps}
+        start_from = {start_from}
+        {continuation}
+        """) + extra)
+    return plan
+
+
+def train(plan, key: str, target: int, root: Path):
+    torch.set_num_threads(1)
+    return runs.work_on(plan.runs[key], target, runs.Stop(), plan.results_root, root)
+
+
+def newest_state(root: Path, key: str) -> dict:
+    return load_verified(sorted((root / key).glob("ckpt-*.pt"))[-1])["trainer"]
+
+
+@pytest.mark.parametrize("relabel", [True, False])
+def test_a_continuation_starts_from_its_sources_checkpoint_with_rewards_relabelled_or_kept(tmp_path, relabel):
+    plan = runs.load_plan(write_plan(tmp_path, continuation=f"relabel = {str(relabel).lower()}"),
+                          tmp_path / "results")
+    root = tmp_path / "runs"
+    train(plan, "old/Pendulum-v1_seed0", 300, root)
+    source = newest_state(root, "old/Pendulum-v1_seed0")
+    meta = train(plan, "new/softac/Pendulum-torque0.1-v0_seed0", 500, root)
+    assert meta["finished"] and meta["steps_done"] == 500
+    assert meta["start_from"] == {"run": "old/Pendulum-v1_seed0", "steps": 300, "relabel": relabel}
+    assert meta["resumes"][0].startswith("continued from old/Pendulum-v1_seed0 at 300 steps")
+    # its rows begin where the source ended: the old policy under the new reward, then every 100 new steps
+    path = tmp_path / "results" / "new" / "softac" / "Pendulum-torque0.1-v0_seed0.csv"
+    assert [row["step"] for row in csv.DictReader(path.open())] == ["300", "400", "500"]
+    state = newest_state(root, "new/softac/Pendulum-torque0.1-v0_seed0")
+    old_rows = source["buffer"]["storage"][:300]
+    new_rows = state["buffer"]["storage"][:300]
+    reward = 3 + 1  # Pendulum: obs 3, act 1, then the reward column
+    assert torch.equal(new_rows[:, :reward], old_rows[:, :reward])  # the same transitions
+    assert torch.equal(new_rows[:, reward + 1:], old_rows[:, reward + 1:])
+    obs, act = old_rows[:, :3].double().numpy(), old_rows[:, 3:4].double().numpy()
+    relabelled = PendulumReward(ctrl_cost_weight=0.1)(obs, act, None, {}).astype(np.float32)
+    if relabel:  # eq. (relabel) on every stored row
+        assert np.array_equal(new_rows[:, reward].numpy(), relabelled)
+        assert not np.array_equal(relabelled, old_rows[:, reward].numpy())  # the new torque cost changed them
+    else:
+        assert torch.equal(new_rows[:, reward], old_rows[:, reward])
+    # the step count goes on: no second random phase, 200 new transitions after the old 300
+    assert int(state["buffer"]["added"]) == 500 and state["step_count"] == 500
+
+
+def test_the_queues_continuation_is_continue_with_reward_bit_for_bit(tmp_path):
+    plan = runs.load_plan(write_plan(tmp_path), tmp_path / "results")
+    root = tmp_path / "runs"
+    train(plan, "old/Pendulum-v1_seed0", 300, root)
+    source = newest_state(root, "old/Pendulum-v1_seed0")
+    train(plan, "new/softac/Pendulum-torque0.1-v0_seed0", 450, root)
+    by_queue = newest_state(root, "new/softac/Pendulum-torque0.1-v0_seed0")["agent"]
+    by_hand = continue_with_reward(source, "softac/Pendulum-torque0.1-v0", seed=0, capacity=450)
+    for _ in range(150):
+        by_hand.step()
+    mine = by_hand.agent.state_dict()
+    assert all(torch.equal(mine["actor"][k], by_queue["actor"][k]) for k in mine["actor"])
+    assert all(torch.equal(mine["critic"][k], by_queue["critic"][k]) for k in mine["critic"])
+
+
+def test_a_continuation_on_a_robot_keeps_the_info_values_and_resumes_exactly(tmp_path):
+    """Hopper's reward variant reads x_velocity and reward_survive: the source keeps them, the continuation
+    relabels from them, and a continuation stopped twice and resumed ends where the straight one does."""
+    keys = reward_of("softac/Hopper-speed1-v0").info_keys
+    plan_path = write_plan(tmp_path, "Hopper-v5", "softac/Hopper-speed1-v0", 300, 600, f"{list(keys)}".replace("'", '"'))
+    new_key = "new/softac/Hopper-speed1-v0_seed0"
+    straight = runs.load_plan(plan_path, tmp_path / "straight")
+    root = tmp_path / "runs"
+    train(straight, "old/Hopper-v5_seed0", 300, root)
+    source = newest_state(root, "old/Hopper-v5_seed0")
+    assert source["buffer"]["info"].shape == (300, 2) and torch.isfinite(source["buffer"]["info"]).all()
+    (tmp_path / "runs2").mkdir()
+    import shutil
+
+    shutil.copytree(root / "old", tmp_path / "runs2" / "old")  # the same source for the stopped continuation
+    train(straight, new_key, 600, root)
+    stopped = runs.load_plan(plan_path, tmp_path / "stopped")
+    for target in (370, 480, 600):  # stopped mid-episode, resumed by a fresh trainer each time
+        train(stopped, new_key, target, tmp_path / "runs2")
+    a, b = newest_state(root, new_key), newest_state(tmp_path / "runs2", new_key)
+    assert all(torch.equal(a["agent"]["actor"][k], b["agent"]["actor"][k]) for k in a["agent"]["actor"])
+    assert torch.equal(a["buffer"]["storage"], b["buffer"]["storage"])
+    assert torch.equal(a["buffer"]["info"], b["buffer"]["info"])
+    assert (tmp_path / "straight" / f"{new_key}.csv").read_text().replace("\r", "").count("\n") == 1 + 4
+    rows = lambda folder: [{k: v for k, v in r.items() if k != "wall_time_s"}  # noqa: E731
+                           for r in csv.DictReader((tmp_path / folder / f"{new_key}.csv").open())]
+    assert rows("straight") == rows("stopped")
+
+
+def test_a_continuation_waits_for_its_source_and_needs_its_checkpoint_on_this_machine(tmp_path):
+    plan = runs.load_plan(write_plan(tmp_path), tmp_path / "results")
+    root = tmp_path / "runs"
+    progress = lambda: {k: runs.run_progress(r, plan.results_root, root) for k, r in plan.runs.items()}  # noqa: E731
+    order = lambda: [i.run.key for i in runs._order(plan, progress())]  # noqa: E731
+    assert order() == ["old/Pendulum-v1_seed0"]  # the continuation is not offered before its source is done
+    assert "waiting" in runs.status_table(plan, root).splitlines()[3]
+    train(plan, "old/Pendulum-v1_seed0", 200, root)  # stopped short of the 300 it starts from
+    assert order() == ["old/Pendulum-v1_seed0"]
+    train(plan, "old/Pendulum-v1_seed0", 300, root)
+    assert order() == ["new/softac/Pendulum-torque0.1-v0_seed0"]
+    other_machine = tmp_path / "elsewhere"  # the source's results are published, its checkpoint is not here
+    with pytest.raises(runs.RunSkipped, match="no checkpoint"):
+        train(plan, "new/softac/Pendulum-torque0.1-v0_seed0", 500, other_machine)
+
+
+@pytest.mark.parametrize("change, expected", [
+    (dict(start_from='"nothing"'), "start_from names 'nothing'"),
+    (dict(continuation='relabel = true\nconfig = { hidden = [16, 16] }'), "its source's config"),
+    (dict(continuation="relabel = true\ninfo_keys = []"), "keeps its source's info_keys"),
+    (dict(steps=300), "must exceed the source's 300"),
+    (dict(new_env="Pendulum-v1"), "is not a reward variant"),
+    (dict(source_env="Hopper-v5", new_env="softac/Hopper-speed1-v0"), "does not keep"),
+    (dict(continuation='relabel = "yes"'), "relabel must be true or false"),
+    (dict(info_keys='"x_velocity"'), "info_keys must be a list"),
+    (dict(extra='\n[[experiment]]\nname = "longer"\nchapter = 7\nresults = "old"\nenvs = ["Pendulum-v1"]\n'
+                f'seeds = [0]\nsteps = 900\nconfig = {TINY}\n'), "past the checkpoint it needs"),
+    (dict(extra='\n[[experiment]]\nname = "p"\nchapter = 6\nresults = "p"\nalgo = "ppo"\nenvs = ["Pendulum-v1"]\n'
+                'seeds = [0]\nsteps = 900\ninfo_keys = ["a"]\n'), "cannot keep info values"),
+])
+def test_a_bad_continuation_is_a_clear_plan_error(tmp_path, change, expected):
+    with pytest.raises(runs.PlanError, match=expected):
+        runs.load_plan(write_plan(tmp_path, **change), tmp_path / "results")
+
+
+def test_relabel_without_a_source_is_an_error(tmp_path):
+    path = write_plan(tmp_path)
+    path.write_text(path.read_text().replace('start_from = "old"\n', ""))
+    with pytest.raises(runs.PlanError, match="relabel = true needs start_from"):
+        runs.load_plan(path, tmp_path / "results")
