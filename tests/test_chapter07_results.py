@@ -146,3 +146,37 @@ def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(monke
     assert "The delayed runs are not compared yet" in text and "Read:" not in text
     assert "ch07-td3-ant has no exported actor yet" in text
     assert "pink noise: no seed at this step yet" in text
+
+
+def _publish_flat(plan, experiment: str, seed: int, first: int, last: int, value: float):
+    """A made-up run whose evaluation rows, every 2,500 steps from ``first`` to ``last``, all read ``value``."""
+    rows = [{"step": step, "return_mean": value, "return_std": 1.0, "return_min": value, "return_max": value,
+             "wall_time_s": step / 100, "alpha": 0.1} for step in range(first, last + 1, 2500)]
+    publish_made_up_run(plan, experiment, seed, last, rows)
+
+
+def test_the_chapter_reads_the_data_reuse_arms_at_equal_new_steps(monkeypatch, plan):
+    for seed in range(3):
+        _publish_flat(plan, "ch07-relabel-source", seed, 2500, 50_000, 1500.0)
+        _publish_flat(plan, "ch07-relabel", seed, 50_000, 80_000, 800.0 + 50 * seed)  # the source's steps included
+        _publish_flat(plan, "ch07-relabel-stale", seed, 50_000, 80_000, 500.0 + 50 * seed)
+    for seed in range(2):  # one seed of starting over still to run
+        _publish_flat(plan, "ch07-relabel-restart", seed, 2500, 30_000, 200.0 + 50 * seed)
+    text = run_chapter(CHAPTER, monkeypatch, _results_with_chapter5(plan))
+    assert "ch07-relabel: complete" in text and "ch07-relabel-restart: partly run" in text
+    for at in ("5,000", "30,000"):
+        assert f"after {at} new environment steps on softac/Hopper-speed1-v0" in text
+    assert text.count("Every relabel and continue seed ended above every continue, stale rewards seed") == 2
+    assert text.count("Every relabel and continue seed ended above every start over seed") == 2
+    assert "plotted: ['relabel and continue', 'continue, stale rewards', 'start over']" in text
+    table = text[text.index("after 30,000 new"):]
+    line = next(line for line in table.splitlines() if line.startswith("relabel and continue"))
+    assert "80,000" in line and "850" in line and "800 to 900" in line  # read at the source's 50k + 30k new
+
+
+def test_the_chapter_without_the_data_reuse_runs_compares_nothing(monkeypatch, plan):
+    text = run_chapter(CHAPTER, monkeypatch, _results_with_chapter5(plan))
+    for name in ("ch07-relabel-source", "ch07-relabel", "ch07-relabel-stale", "ch07-relabel-restart"):
+        assert f"{name}: not run yet" in text
+    assert text.count("relabel and continue and start over have no seed at this step yet") == 2
+    assert "Every relabel and continue seed" not in text and "plotted: []" in text
