@@ -50,7 +50,7 @@ import multiprocessing as mp
 import signal
 import time
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Callable
 
 import gymnasium as gym
@@ -63,6 +63,7 @@ from softac.sac import SAC, SACConfig
 from softac.train import check_finite, check_shape, evaluate
 
 WAIT_S = 0.05  # longest a waiting side sleeps before it looks again (at the stop event, at the other process)
+CPU_EVERY = 100  # steps between two reports of the sampler's CPU time (the run queue counts it in core-hours)
 JOIN_TIMEOUT_S = 5.0  # a sampler that has not stopped this long after being asked is terminated
 
 
@@ -78,6 +79,37 @@ def allowed_updates(received: int, s0: int, update_ratio: float | None) -> float
     if update_ratio is None:
         return math.inf
     return math.floor(update_ratio * (received - s0) + 1e-9)  # 1e-9: 0.1 * 30 must give 3, not 2
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)  # a plan's true is no count
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def async_problems(updates_per_step, weight_sync_every, update_ratio, max_lead, control_period,
+                   reset_time=0.0, uncapped: bool = True) -> list[str]:
+    """What is wrong with the asynchronous loop's settings, one sentence each naming its field ([] if nothing):
+    the checks of both ``AsyncTrainer`` and ``AsyncSACConfig`` (``uncapped=False``: update_ratio=None refused)."""
+    problems = []
+    if updates_per_step != 1:
+        problems.append(f"updates_per_step is the synchronous loop's; set update_ratio instead "
+                        f"(got updates_per_step={updates_per_step})")
+    if not (_is_int(weight_sync_every) and weight_sync_every >= 1):
+        problems.append(f"weight_sync_every must be an integer >= 1 (learner updates), got {weight_sync_every!r}")
+    if (update_ratio is not None or not uncapped) and not (
+            _is_number(update_ratio) and update_ratio > 0 and math.isfinite(update_ratio)):
+        problems.append(f"update_ratio must be a finite number > 0{', or None (no cap)' if uncapped else ''}, "
+                        f"got {update_ratio!r}")
+    if max_lead is not None and (update_ratio is None or not _is_int(max_lead) or max_lead < 0):
+        problems.append(f"max_lead must be an integer >= 0 and needs an update_ratio, got max_lead={max_lead!r} "
+                        f"with update_ratio={update_ratio!r}")
+    for name, seconds in (("control_period", control_period), ("reset_time", reset_time)):
+        if not (_is_number(seconds) and seconds >= 0 and math.isfinite(seconds)):
+            problems.append(f"{name} must be a finite number of seconds >= 0, got {seconds!r}")
+    return problems
 
 
 class SimulatedControlPeriod(gym.Wrapper):
@@ -175,6 +207,7 @@ class _Shared:
         self.weights_lock = ctx.Lock()
         self.sampler_actor = ctx.RawArray("f", n_actor_params)  # the sampler's actor when it stopped (for checks)
         self.sampler_actor_version = ctx.RawValue("q", -1)
+        self.sampler_cpu_s = ctx.RawValue("d", 0.0)  # the sampler's time.process_time(), every CPU_EVERY steps and at its end
         self.stop = ctx.Event()
         self.data_bell = _Doorbell(ctx)  # the sampler rings the learner: a transition written, or the end
         self.learner_bell = _Doorbell(ctx)  # the learner rings the sampler: an update done, or ring slots freed
@@ -201,6 +234,7 @@ def _sampler_main(spec: _SamplerSpec, shared: _Shared, report_conn):
         report_conn.send(("error", traceback.format_exc()))
         raise SystemExit(1)
     finally:
+        shared.sampler_cpu_s.value = time.process_time()
         report_conn.close()
         shared.data_bell.ring()
 
@@ -222,6 +256,7 @@ def _sample(spec: _SamplerSpec, shared: _Shared) -> dict:
     env.action_space.seed(spec.seed)
     obs, _ = env.reset(seed=spec.seed)
     check_finite(0, observation=obs)
+    shared.sampler_cpu_s.value = time.process_time()  # its start-up (imports, the environment) counts too
     start, delivered = time.perf_counter(), 0
     policy_start = None  # when the first policy action was chosen
     parent, parent_checked = mp.parent_process(), [start]  # the main process (forkserver's children too)
@@ -281,6 +316,9 @@ def _sample(spec: _SamplerSpec, shared: _Shared) -> dict:
         if terminated or truncated:
             obs, _ = env.reset()  # the learner goes on updating meanwhile
             check_finite(step, observation=obs)
+            agent.end_episode()  # correlated exploration noise starts afresh, as in the Trainer
+        if step % CPU_EVERY == 0:
+            shared.sampler_cpu_s.value = time.process_time()
         env_s += time.perf_counter() - t1
     end = time.perf_counter()
 
@@ -318,20 +356,10 @@ class AsyncTrainer:
         if not isinstance(config, SACConfig):
             raise ValueError(f"config must be a SACConfig (the asynchronous loop trains SAC), "
                              f"got {type(config).__name__}")
-        if config.updates_per_step != 1:
-            raise ValueError(f"config.updates_per_step is the synchronous loop's; set update_ratio instead "
-                             f"(got updates_per_step={config.updates_per_step})")
-        if isinstance(weight_sync_every, bool) or not isinstance(weight_sync_every, int) or weight_sync_every < 1:
-            raise ValueError(f"weight_sync_every must be an integer >= 1 (learner updates), got {weight_sync_every!r}")
-        if update_ratio is not None and not (update_ratio > 0 and math.isfinite(update_ratio)):
-            raise ValueError(f"update_ratio must be a finite number > 0, or None (no cap), got {update_ratio!r}")
-        if max_lead is not None and (update_ratio is None or not isinstance(max_lead, int) or max_lead < 0):
-            raise ValueError(f"max_lead must be an integer >= 0 and needs an update_ratio, got max_lead={max_lead!r} "
-                             f"with update_ratio={update_ratio!r}")
-        if not (control_period >= 0 and math.isfinite(control_period)):
-            raise ValueError(f"control_period must be a finite number of seconds >= 0, got {control_period!r}")
-        if not (reset_time >= 0 and math.isfinite(reset_time)):
-            raise ValueError(f"reset_time must be a finite number of seconds >= 0, got {reset_time!r}")
+        problems = async_problems(config.updates_per_step, weight_sync_every, update_ratio, max_lead, control_period,
+                                  reset_time)
+        if problems:
+            raise ValueError("; ".join(problems))
         if not isinstance(ring_size, int) or ring_size < 1:
             raise ValueError(f"ring_size must be an integer >= 1, got {ring_size!r}")
         if start_method not in ("spawn", "forkserver"):  # not fork: forking a process with torch threads is fragile
@@ -360,12 +388,33 @@ class AsyncTrainer:
     # ------------------------------------------------------------------------------------- the run
     def run(self, steps: int) -> dict:
         """Train for ``steps`` environment steps (once per AsyncTrainer). Returns ``measurements``."""
+        started = time.perf_counter()
+        self._start(steps)
+        try:
+            self._learn(steps)
+            self._await_report()
+        except BaseException:
+            self._stop_sampler()
+            raise
+        end = time.perf_counter()
+        self._process.join(JOIN_TIMEOUT_S)
+        self._stop_sampler()  # no-op when it has exited, as it should have
+        self.measurements = self._measure(started, end)
+        return self.measurements
+
+    @property
+    def started(self) -> bool:
+        return self._process is not None
+
+    def _start(self, steps: int):
+        """Make the shared memory, publish the initial weights and start the sampler, asked for ``steps`` steps."""
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
             raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
         if self._process is not None:
             raise RuntimeError("an AsyncTrainer runs once; make a new one (or continue from a checkpoint of its agent)")
-        started = time.perf_counter()
         self.policy_lags = np.full(steps, -1, dtype=np.int64)
+        self._timing = {"update_s": 0.0, "wait_s": 0.0, "first_data": None, "first_update": None,
+                        "updates_at_report": None}  # the last: the update count when the sampler's report came in
         ctx = mp.get_context(self.start_method)
         if self.start_method == "forkserver":  # the server imports torch once; each sampler is then a cheap fork
             ctx.set_forkserver_preload([__name__])
@@ -384,56 +433,54 @@ class AsyncTrainer:
                                     name="softac-sampler")
         try:
             self._process.start()
+        finally:
             child_conn.close()  # the child holds the writing end now
-            timing = self._learn(steps, started)
-        except BaseException:
-            self._stop_sampler()
-            raise
-        self._process.join(JOIN_TIMEOUT_S)
-        self._stop_sampler()  # no-op when it has exited, as it should have
-        self.measurements = self._measure(steps, started, timing)
-        return self.measurements
 
-    def _learn(self, steps: int, started: float) -> dict:
-        """The learner's loop: take new transitions, then update if the ratio allows, else wait."""
-        batch_size, sync_every = self.config.batch_size, self.weight_sync_every
-        update_s = wait_s = 0.0
-        first_data = first_update = None
-        updates_while_sampling = None  # the update count when the sampler's report came in
+    def _learn(self, target: int):
+        """The learner's loop, until ``target`` transitions are in the replay buffer and the updates they are owed
+        are done (``update_ratio=None``: until the sampler has finished): take the new transitions (none past
+        ``target``), then update if the ratio allows, else wait for the sampler. ``run`` calls it once;
+        ``AsyncRunTrainer.step`` once per environment step."""
+        batch_size, sync_every, timing = self.config.batch_size, self.weight_sync_every, self._timing
         while True:
-            self._ingest()
-            if first_data is None and self.received:
-                first_data = time.perf_counter()
+            self._ingest(target)
+            if timing["first_data"] is None and self.received:
+                timing["first_data"] = time.perf_counter()
             sampler_done = self._sampler_finished()
             if sampler_done:
-                updates_while_sampling = self.updates if updates_while_sampling is None else updates_while_sampling
-                self._ingest()  # rows written just before the report
-                if self.received != self._report["steps"]:
-                    raise SamplerError(f"the sampler reported {self._report['steps']} steps but "
-                                       f"{self.received} transitions arrived")
+                if timing["updates_at_report"] is None:
+                    timing["updates_at_report"] = self.updates
+                self._ingest(target)  # rows written just before the report
+                if self.received < target:
+                    raise SamplerError(f"the sampler reported {self._report['steps']} steps, but the learner "
+                                       f"needs {target} transitions")
             owed = allowed_updates(self.received, self.s0, self.update_ratio)
-            if sampler_done and (self.update_ratio is None or self.updates >= owed):
-                break
+            if self.received == target and (self.updates >= owed or sampler_done and self.update_ratio is None):
+                break  # owed: inf without a cap, and the free learner stops when the sampler has
             if self.updates < owed:
                 t = time.perf_counter()
-                first_update = first_update or t
+                timing["first_update"] = timing["first_update"] or t
                 self.stats = self.update(self.buffer.sample(batch_size))  # SAC's step (or its fused twin)
                 self.updates += 1
                 if self.updates % sync_every == 0:
                     self._publish()
                 self._shared.updates.value = self.updates
                 self._shared.learner_bell.ring()
-                update_s += time.perf_counter() - t
+                timing["update_s"] += time.perf_counter() - t
             else:  # ahead of the data (or before learning starts): wait for the sampler
                 t = time.perf_counter()
                 self._shared.data_bell.wait(lambda: self._shared.written.value > self.received)
-                wait_s += time.perf_counter() - t
-        return {"update_s": update_s, "wait_s": wait_s, "first_data": first_data, "first_update": first_update,
-                "end": time.perf_counter(), "catch_up_updates": self.updates - updates_while_sampling}
+                timing["wait_s"] += time.perf_counter() - t
 
-    def _ingest(self):
-        """Copy the transitions the sampler has written since the last call into the replay buffer, in order."""
-        written = self._shared.written.value
+    def _await_report(self):
+        """Wait for the sampler's report (it may come after the learner's last update)."""
+        while not self._sampler_finished():
+            self._process.join(WAIT_S)
+
+    def _ingest(self, limit: int):
+        """Copy the transitions the sampler has written since the last call, up to the ``limit``-th, into the
+        replay buffer, in order."""
+        written = min(self._shared.written.value, limit)
         o, a = self.agent.obs_dim, self.agent.act_dim
         for i in range(self.received, written):
             row = self._ring[i % self.ring_size]
@@ -446,7 +493,7 @@ class AsyncTrainer:
             if terminated or truncated:
                 self.episode_returns.append(self.episode_return)
                 self.episode_return = 0.0
-        if written != self.received:
+        if written > self.received:
             self.received = written
             self._shared.read.value = written  # frees the ring's slots
             self._shared.learner_bell.ring()
@@ -500,11 +547,22 @@ class AsyncTrainer:
         return None if self._process is None else self._process.pid
 
     # ------------------------------------------------------------------------------------- measurements
-    def _measure(self, steps: int, started: float, timing: dict) -> dict:
-        report, end = self._report, timing["end"]
-        lags = self.policy_lags[self.policy_lags >= 0]
+    def policy_lag_summary(self) -> dict:
+        """Mean, 95th percentile and largest policy lag (updates) of the policy's actions received so far
+        (None for each before the first), and how many there were."""
+        lags = self.policy_lags[:self.received]
+        lags = lags[lags >= 0]
+        if not lags.size:
+            return {"policy_lag_mean": None, "policy_lag_p95": None, "policy_lag_max": None, "policy_actions": 0}
+        return {"policy_lag_mean": float(lags.mean()), "policy_lag_p95": float(np.percentile(lags, 95)),
+                "policy_lag_max": int(lags.max()), "policy_actions": int(lags.size)}
+
+    def _measure(self, started: float, end: float) -> dict:
+        report, timing = self._report, self._timing
+        lags = self.policy_lag_summary()
         learning = self.received - self.s0
         learning_s = end - timing["first_update"] if timing["first_update"] else math.nan
+        at_report = timing["updates_at_report"]
         return {
             "env_steps": self.received, "updates": self.updates,
             "wall_time_s": end - started,  # from run() to the last update, process start included
@@ -514,10 +572,11 @@ class AsyncTrainer:
                                    if report["policy_steps"] else math.nan),
             "updates_per_s": self.updates / learning_s if self.updates else 0.0,  # from the first update on
             "update_ratio": self.updates / learning if learning > 0 else math.nan,  # achieved, after the warm-up
-            "catch_up_updates": timing["catch_up_updates"],  # done after the sampler had finished (learner behind)
-            "policy_lag_mean": float(lags.mean()) if lags.size else math.nan,
-            "policy_lag_p95": float(np.percentile(lags, 95)) if lags.size else math.nan,
-            "policy_lag_max": int(lags.max()) if lags.size else -1,
+            # done after the sampler had finished (a learner behind it)
+            "catch_up_updates": self.updates - at_report if at_report is not None else 0,
+            "policy_lag_mean": math.nan if lags["policy_lag_mean"] is None else lags["policy_lag_mean"],
+            "policy_lag_p95": math.nan if lags["policy_lag_p95"] is None else lags["policy_lag_p95"],
+            "policy_lag_max": -1 if lags["policy_lag_max"] is None else lags["policy_lag_max"],
             "learner_busy": timing["update_s"] / learning_s if self.updates else 0.0,  # share of time in updates
             "learner_wait_s": timing["wait_s"], "update_s": timing["update_s"],
             "sampler": report,
@@ -543,3 +602,131 @@ def train_async(env: str | Callable[[], gym.Env] = "Pendulum-v1", steps: int = 2
     returns = trainer.evaluate(eval_episodes, seed=seed + 10_000 + steps)
     return {**measurements, "eval_returns": returns, "eval_return_mean": float(returns.mean()),
             "episode_returns": trainer.episode_returns, "agent": trainer.agent}
+
+
+# ----------------------------------------------------------------------------------------- the run queue's learner
+@dataclass(frozen=True)
+class AsyncSACConfig(SACConfig):
+    """SACConfig and the asynchronous loop's settings, for the run plan's ``algo = "sac-async"``: a plan's
+    ``config`` table names any of these fields. The defaults are ``AsyncTrainer``'s, except that the queue needs a
+    finite ``update_ratio`` (a count of updates owed at every step; TOML has no None either)."""
+
+    update_ratio: float = 1.0  # kappa: updates per transition after s0 (eq. update-to-data)
+    max_lead: int | None = None  # L: the sampler may be L steps ahead of the updates owed; None: only the ring bounds it
+    weight_sync_every: int = 1  # K: learner updates between two publications of the actor
+    control_period: float = 0.0  # seconds a sampler step takes (SimulatedControlPeriod); 0: as fast as the simulator
+
+    def __post_init__(self):
+        # update_ratio=None is refused: the queue's step() owes the learner a count of updates at every step
+        problems = async_problems(self.updates_per_step, self.weight_sync_every, self.update_ratio, self.max_lead,
+                                  self.control_period, uncapped=False)
+        try:
+            super().__post_init__()  # SACConfig's own checks, reported together with these
+        except ValueError as err:
+            problems.insert(0, str(err).removeprefix("invalid SACConfig: "))
+        if problems:
+            raise ValueError("invalid AsyncSACConfig: " + "; ".join(problems))
+        object.__setattr__(self, "update_ratio", float(self.update_ratio))
+        object.__setattr__(self, "control_period", float(self.control_period))
+
+    def sac_config(self) -> SACConfig:
+        """The SACConfig part: the learner's agent is a plain SAC (its state and exported actor load as SAC's)."""
+        return SACConfig(**{f.name: getattr(self, f.name) for f in fields(SACConfig)})
+
+
+class AsyncRunTrainer:
+    """``AsyncTrainer`` advanced one environment step at a time, with the interface the run queue drives
+    (``softac.runs.Algorithm``): ``step()``, ``step_count``, ``agent`` (the learner's SAC, which the queue
+    evaluates), ``config``, ``state_dict()``, ``exact_resume``, ``update_name``; and ``close()``,
+    ``extra_cpu_time_s()``, ``extra_meta()`` for the queue's bookkeeping.
+
+    Each ``step()`` moves exactly one more transition from the ring into the learner's replay buffer, never more,
+    and does the updates it is owed, ``allowed_updates(step_count)``, waiting for the sampler where it must; so
+    after every step the learner holds exactly ``step_count`` transitions and, at ``update_ratio = 1``, has done the
+    synchronous Trainer's number of updates, and an evaluation at a multiple of ``eval_every`` sees what the
+    Trainer's would. The sampler (started by the first ``step()``, asked for ``steps`` steps) may be ahead of that,
+    by ``max_lead`` and the ring's size at most. With ``max_lead = 0`` and ``weight_sync_every = 1`` a run is the
+    Trainer's, bit for bit.
+
+    The sampler's state (its environment mid-episode, its noise generator) is in another process and not
+    checkpointed: like an SB3 run, a stopped run restarts from step 0 (``softac.runs.RESTARTS``)."""
+
+    exact_resume = False
+
+    def __init__(self, env: str | Callable[[], gym.Env], seed: int, config: AsyncSACConfig, steps: int, *,
+                 start_method: str = "spawn"):
+        if not isinstance(config, AsyncSACConfig):
+            raise ValueError(f"config must be an AsyncSACConfig, got {type(config).__name__}")
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+            raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+        self.config, self.steps = config, steps
+        self.trainer = AsyncTrainer(env, seed, config.sac_config(), weight_sync_every=config.weight_sync_every,
+                                    update_ratio=config.update_ratio, max_lead=config.max_lead,
+                                    control_period=config.control_period, capacity=steps, start_method=start_method)
+        self.agent, self.update_name = self.trainer.agent, self.trainer.update_name
+        self._closed = False
+
+    @property
+    def step_count(self) -> int:
+        return self.trainer.received
+
+    def step(self):
+        """One more transition into the replay buffer, and the updates owed once it is in."""
+        if self._closed:
+            raise RuntimeError("this AsyncRunTrainer is closed (its sampler stopped); make a new one")
+        if self.step_count >= self.steps:
+            raise RuntimeError(f"the sampler was asked for {self.steps} steps, and all of them are in")
+        try:
+            if not self.trainer.started:
+                self.trainer._start(self.steps)
+            self.trainer._learn(self.step_count + 1)
+        except BaseException:
+            self.close()  # a failure here (or Ctrl-C) must not leave the sampler running
+            raise
+
+    def close(self):
+        """Stop the sampler (ask, wait, then terminate); calling it again does nothing."""
+        if not self._closed:
+            self._closed = True
+            self.trainer._stop_sampler()
+
+    def extra_cpu_time_s(self) -> float:
+        """The sampler process's CPU seconds so far (as of its last report, every CPU_EVERY steps and at its end)."""
+        return float(self.trainer._shared.sampler_cpu_s.value) if self.trainer.started else 0.0
+
+    def extra_meta(self) -> dict:
+        """What the run's metadata records of the asynchronous loop, measured so far (JSON-able)."""
+        trainer, timing = self.trainer, getattr(self.trainer, "_timing", {})
+        config, now = self.config, time.perf_counter()
+        learning = trainer.received - trainer.s0
+        first_data, first_update = timing.get("first_data"), timing.get("first_update")
+        written = trainer._shared.written.value if trainer.started else 0
+        # the lag bound: U(t - 1) - U(t - 1 - L) <= ceil(kappa L), plus the K - 1 updates between publications
+        bound = (None if config.max_lead is None else
+                 math.ceil(config.update_ratio * config.max_lead - 1e-9) + config.weight_sync_every - 1)
+        lags = {k: round(v, 3) if isinstance(v, float) else v for k, v in trainer.policy_lag_summary().items()}
+        return {"async": {
+            **lags, "policy_lag_bound": bound,
+            "updates": trainer.updates,
+            "update_ratio": round(trainer.updates / learning, 4) if learning > 0 else None,  # achieved
+            "learner_busy": round(timing["update_s"] / (now - first_update), 3) if first_update else None,
+            "learner_wait_s": round(timing.get("wait_s", 0.0), 1),
+            # transitions the sampler has written per second since the first arrived, and how far it is ahead now
+            "sampler_steps_per_s": round((written - 1) / (now - first_data), 1) if first_data and written > 1 else None,
+            "sampler_ahead": written - trainer.received,
+            "sampler_cpu_s": round(self.extra_cpu_time_s(), 1),
+            "max_lead": config.max_lead, "weight_sync_every": config.weight_sync_every,
+            "control_period": config.control_period, "start_method": trainer.start_method}}
+
+    def state_dict(self) -> dict:
+        """Only the step count: the sampler's state lives in another process (see the class's docstring)."""
+        return {"step_count": self.step_count}
+
+    def load_state_dict(self, state: dict):
+        raise NotImplementedError("an asynchronous run cannot resume from a checkpoint (the sampler's environment and "
+                                  "noise live in its own process); the run queue restarts it from step 0")
+
+
+def async_trainer(run, config: AsyncSACConfig) -> AsyncRunTrainer:
+    """The run queue's factory for ``algo = "sac-async"``: the sampler is asked for the run's ``steps``."""
+    return AsyncRunTrainer(run.env_id, run.seed, config, run.steps)

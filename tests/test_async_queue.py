@@ -1,0 +1,272 @@
+"""Chapter 7's asynchronous loop as a run-queue learner (``algo = "sac-async"``, softac.robot.async_sampling's
+AsyncRunTrainer): each step takes exactly one transition and owes the Trainer's update count; in lock step the
+queue publishes the synchronous run's rows bit for bit; no sampler outlives its run (finished, stopped, failed); a
+stopped run restarts from step 0; bad settings are refused by name.
+
+The queue's worker calls ``close()`` after ``work_on``; ``work_on_closing`` below makes that call itself, so that
+these tests hold whether or not ``work_on`` makes it too (``close()`` is idempotent)."""
+import csv
+import json
+import resource
+import textwrap
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from softac import runs
+from softac.robot.async_sampling import (AsyncRunTrainer, AsyncSACConfig, AsyncTrainer, SamplerError,
+                                         allowed_updates)
+from softac.sac import SAC, SACConfig
+from softac.train import Trainer
+
+TINY = dict(hidden=(16, 16), batch_size=32, random_steps=50, fused_update=False)  # s0 = max(50, 31) = 50
+TINY_TOML = "hidden = [16, 16], batch_size = 32, random_steps = 50, fused_update = false"
+STEPS = 300
+
+
+def is_alive(pid: int) -> bool:
+    """A process exists and is not a zombie."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state not in ("Z", "X")
+
+
+def assert_sampler_gone(trainer: AsyncRunTrainer):
+    pid = trainer.trainer.sampler_pid
+    assert pid is not None, "the sampler never started"
+    assert not is_alive(pid), f"sampler process {pid} is still alive"
+
+
+def write_plan(folder: Path, experiments: str) -> Path:
+    path = folder / "plan.toml"
+    path.write_text(textwrap.dedent(experiments))
+    return path
+
+
+def experiment(name: str, algo: str, results: str, config: str) -> str:
+    return f"""
+        [[experiment]]
+        name = "{name}"
+        chapter = 7
+        algo = "{algo}"
+        results = "{results}"
+        envs = ["Pendulum-v1"]
+        seeds = [0]
+        steps = {STEPS}
+        eval_every = 100
+        eval_episodes = 2
+        checkpoint_every = 100
+        export_actor = true
+        eval_stochastic = true
+        measure_overestimation = true
+        config = {{ {config} }}
+        """
+
+
+def work_on_closing(run, target, stop, results, root, built: list, report=None):
+    """``runs.work_on``, then ``close()`` on every sac-async trainer it built (collected in ``built``), as the
+    queue's worker does after it."""
+    original = runs.ALGORITHMS["sac-async"]
+
+    def recording(run_, config):
+        built.append(original(run_, config))
+        return built[-1]
+
+    runs.ALGORITHMS["sac-async"] = runs.Algorithm(recording, original.config)
+    try:
+        return runs.work_on(run, target, stop, results, root, report)
+    finally:
+        runs.ALGORITHMS["sac-async"] = original
+        for trainer in built:
+            trainer.close()
+
+
+class StopAfter(runs.Stop):
+    """Stops work_on after exactly ``steps`` environment steps (it asks once before each step)."""
+
+    def __init__(self, steps: int):
+        super().__init__()
+        self.asked, self.steps = 0, steps
+
+    def __call__(self) -> bool:
+        self.asked += 1
+        return self.asked > self.steps
+
+
+def rows_without_time(path: Path) -> list[dict]:
+    return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in csv.DictReader(path.open())]
+
+
+@pytest.fixture(scope="module")
+def lock_step(tmp_path_factory):
+    """The same tiny Pendulum run through the queue twice: algo "sac" and "sac-async" with max_lead 0, K 1."""
+    torch.set_num_threads(1)
+    folder = tmp_path_factory.mktemp("lock_step")
+    plan = runs.load_plan(write_plan(folder, experiment("sync", "sac", "sync", TINY_TOML) + experiment(
+        "lock-step", "sac-async", "lock_step", TINY_TOML + ", max_lead = 0, weight_sync_every = 1")), folder / "results")
+    built = []
+    sync = runs.work_on(plan.runs["sync/Pendulum-v1_seed0"], STEPS, runs.Stop(), plan.results_root, folder / "runs")
+    meta = work_on_closing(plan.runs["lock_step/Pendulum-v1_seed0"], STEPS, runs.Stop(), plan.results_root,
+                           folder / "runs", built)
+    return {"plan": plan, "folder": folder, "sync": sync, "meta": meta, "trainer": built[0]}
+
+
+# ----------------------------------------------------------------------------------------- one step, one transition
+def test_each_step_takes_one_transition_and_owes_the_synchronous_update_count():
+    """The sampler free (max_lead None: only the ring holds it back) races ahead of the learner, yet after the k-th
+    step() the buffer holds k transitions and the learner has done allowed_updates(k) = max(0, k - s0) updates.
+    A step that took every transition written (as AsyncTrainer.run's loop does) would fail the first line."""
+    steps, s0 = 120, 50
+    trainer = AsyncRunTrainer("Pendulum-v1", 0, AsyncSACConfig(**TINY), steps)
+    children_cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
+    ahead = []
+    try:
+        for k in range(1, steps + 1):
+            trainer.step()
+            assert trainer.step_count == k == len(trainer.trainer.buffer)
+            assert trainer.trainer.updates == allowed_updates(k, s0, 1.0) == max(0, k - s0), f"step {k}"
+            ahead.append(trainer.extra_meta()["async"]["sampler_ahead"])
+        meta = trainer.extra_meta()["async"]
+    finally:
+        trainer.close()
+    assert max(ahead) > 1, "the sampler was never ahead: the test did not test the one-transition cap"
+    assert meta["updates"] == steps - s0 and meta["update_ratio"] == 1.0 and meta["policy_lag_bound"] is None
+    lags = trainer.trainer.policy_lags[trainer.trainer.policy_lags >= 0]
+    assert meta["policy_actions"] == steps - 50 == lags.size and meta["policy_lag_max"] == lags.max()
+    json.dumps(meta, allow_nan=False)  # the run's metadata is JSON
+    # the sampler's CPU time as the OS counts it, once the process is reaped (spawn: a child of this process);
+    # interpreter shutdown after its last report is all it may miss
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    os_cpu = (after.ru_utime - children_cpu.ru_utime) + (after.ru_stime - children_cpu.ru_stime)
+    assert_sampler_gone(trainer)
+    assert 0.5 * os_cpu <= trainer.extra_cpu_time_s() <= os_cpu + 0.05, (trainer.extra_cpu_time_s(), os_cpu)
+
+
+# ----------------------------------------------------------------------------------------- lock step is "sac"
+def test_lock_step_queue_run_publishes_the_synchronous_runs_rows_bit_for_bit(lock_step):
+    """max_lead 0 and weight_sync_every 1: every evaluation row (deterministic returns, alpha, the overestimation
+    and stochastic-evaluation columns) and the exported actor equal those of the same run with algo "sac"."""
+    results = lock_step["plan"].results_root
+    ours, theirs = results / "lock_step" / "Pendulum-v1_seed0", results / "sync" / "Pendulum-v1_seed0"
+    rows = rows_without_time(ours.with_suffix(".csv"))
+    assert [int(r["step"]) for r in rows] == [100, 200, 300] and "bias" in rows[0] and "return_stochastic_mean" in rows[0]
+    assert float(rows[-1]["alpha"]) < 1.0  # it learned: the equality is not of two untrained agents
+    assert rows == rows_without_time(theirs.with_suffix(".csv"))
+    actor = torch.load(ours.with_name(ours.name + "_actor.pt"), weights_only=True)
+    expected = torch.load(theirs.with_name(theirs.name + "_actor.pt"), weights_only=True)
+    assert all(torch.equal(actor["actor"][k], expected["actor"][k]) for k in expected["actor"])
+    assert json.loads(actor["config"]) == json.loads(expected["config"])  # a plain SACConfig: SAC.load_actor reads it
+    SAC.load_actor(ours.with_name(ours.name + "_actor.pt"))
+    published = json.loads(ours.with_suffix(".json").read_text())
+    assert published["algo"] == "sac-async" and published["config_class"] == "AsyncSACConfig"
+    assert published["config"]["max_lead"] == 0 and published["update"] == "reference" == lock_step["sync"]["update"]
+    assert published["resume"] == "none (restarts)" and published["finished"]
+
+
+def test_a_finished_run_leaves_no_sampler_and_measured_no_lag(lock_step):
+    """Lock step with a sync every update: each action chosen by the newest weights, lag 0 (bound L + K - 1 = 0)."""
+    trainer = lock_step["trainer"]
+    assert_sampler_gone(trainer)
+    meta = trainer.extra_meta()["async"]
+    assert meta["policy_lag_max"] == 0 == meta["policy_lag_bound"] and meta["policy_actions"] == STEPS - 50
+    assert meta["updates"] == STEPS - 50 and trainer.extra_cpu_time_s() > 0
+    trainer.close()  # again: nothing happens
+
+
+def test_a_stopped_run_restarts_from_step_0(lock_step, tmp_path):
+    """Stopped at 150, it leaves no checkpoint and no sampler; the next work_on trains all 300 steps again and
+    publishes the rows of the run that was never stopped."""
+    plan, built = lock_step["plan"], []
+    run = plan.runs["lock_step/Pendulum-v1_seed0"]
+    stopped = work_on_closing(run, STEPS, StopAfter(150), tmp_path / "results", tmp_path / "runs", built)
+    assert stopped["steps_done"] == 150 and not stopped["finished"]
+    assert_sampler_gone(built[0])
+    assert not list((tmp_path / "runs").rglob("ckpt-*.pt"))  # nothing to resume from
+    published = tmp_path / "results" / "lock_step" / "Pendulum-v1_seed0.csv"
+    assert [int(r["step"]) for r in csv.DictReader(published.open())] == [100]
+    seen = []
+    again = work_on_closing(run, STEPS, runs.Stop(), tmp_path / "results", tmp_path / "runs", built,
+                            report=lambda step, target, last: seen.append(step))
+    assert seen == list(range(1, STEPS + 1)) and again["resumes"] == [] and again["run_uid"] != stopped["run_uid"]
+    assert_sampler_gone(built[1])
+    straight = plan.results_root / "lock_step" / "Pendulum-v1_seed0.csv"
+    assert rows_without_time(published) == rows_without_time(straight)
+
+
+# ----------------------------------------------------------------------------------------- failures
+def test_an_exception_during_work_on_leaves_no_sampler(lock_step, tmp_path):
+    """An evaluation, a report or anything else of work_on's failing mid-run: the worker's close() stops the
+    sampler, which would otherwise be waiting, alive, for the learner (max_lead 0)."""
+    run, built = lock_step["plan"].runs["lock_step/Pendulum-v1_seed0"], []
+
+    def failing_report(step, target, last):
+        if step == 120:
+            raise RuntimeError("simulated fault in the queue")
+
+    with pytest.raises(RuntimeError, match="simulated fault"):
+        work_on_closing(run, STEPS, runs.Stop(), tmp_path / "results", tmp_path / "runs", built, failing_report)
+    assert built[0].step_count == 120
+    assert_sampler_gone(built[0])
+
+
+class FailingPendulum(gym.Wrapper):
+    """Pendulum-v1 whose 30th step raises (a robot fault inside the sampler process)."""
+
+    def __init__(self):
+        super().__init__(gym.make("Pendulum-v1"))
+        self.steps = 0
+
+    def step(self, action):
+        self.steps += 1
+        if self.steps == 30:
+            raise RuntimeError("simulated robot fault")
+        return self.env.step(action)
+
+
+def test_a_sampler_failure_surfaces_in_step_and_closes_the_trainer():
+    trainer = AsyncRunTrainer(FailingPendulum, 0, AsyncSACConfig(**TINY, max_lead=0), 100, start_method="forkserver")
+    with pytest.raises(SamplerError, match="simulated robot fault"):
+        for _ in range(100):
+            trainer.step()
+    assert trainer.step_count == 29
+    assert_sampler_gone(trainer)  # step() closed it without being asked
+    with pytest.raises(RuntimeError, match="closed"):
+        trainer.step()
+
+
+# ----------------------------------------------------------------------------------------- correlated noise
+def test_lock_step_with_ou_noise_restarts_the_noise_at_an_episode_end_as_the_trainer_does():
+    """260 steps cross Pendulum's 200-step episode end; the Trainer restarts OU noise there (SAC.end_episode). A
+    sampler that kept the old noise would act differently from step 201 and its buffer would differ."""
+    config, steps = SACConfig(**TINY, exploration_noise="ou"), 260
+    sync = Trainer("Pendulum-v1", seed=2, config=config, capacity=steps)
+    for _ in range(steps):
+        sync.step()
+    lock = AsyncTrainer("Pendulum-v1", seed=2, config=config, max_lead=0, capacity=steps, start_method="forkserver")
+    lock.run(steps)
+    assert torch.equal(lock.buffer.storage, sync.buffer.storage)
+
+
+# ----------------------------------------------------------------------------------------- settings
+@pytest.mark.parametrize("field, value", [("max_lead", -1), ("max_lead", True), ("max_lead", 2.5),
+                                          ("weight_sync_every", 0), ("update_ratio", 0.0),
+                                          ("update_ratio", float("inf")), ("update_ratio", None),
+                                          ("control_period", -0.02), ("control_period", float("nan")),
+                                          ("updates_per_step", 2)])
+def test_bad_settings_are_refused_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=f"{field} must|{field} is"):
+        AsyncSACConfig.from_dict({field: value})
+
+
+def test_the_plan_refuses_a_bad_async_setting_at_its_line(tmp_path):
+    text = experiment("bad", "sac-async", "bad", TINY_TOML + ", max_lead = -1")
+    with pytest.raises(runs.PlanError, match=r"line 16: invalid AsyncSACConfig: max_lead must be"):
+        runs.load_plan(write_plan(tmp_path, text))
+    assert AsyncSACConfig.from_dict({"max_lead": 8, "lr": 1e-3}).sac_config() == SACConfig(lr=1e-3)
+    with pytest.raises(ValueError, match="steps must be"):
+        AsyncRunTrainer("Pendulum-v1", 0, AsyncSACConfig(), 0)
