@@ -18,7 +18,7 @@ from __future__ import annotations
 import copy
 import json
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
@@ -27,34 +27,10 @@ from torch import nn
 from softac.beta import SACBeta, SACBetaConfig
 from softac.buffer import Batch
 from softac.networks import Actor, EnsembleCritic, mlp
-from softac.sac import SAC, FromDict, SACConfig, action_bounds, polyak_update
+from softac.sac import SAC, FromDict, SACConfig, action_bounds, off_policy_problems, polyak_update
 
 
 # ---------------------------------------------------------------------------------------------- configs
-def _common_problems(config) -> list[str]:
-    """The checks every off-policy config shares; each config adds its own."""
-    object.__setattr__(config, "hidden", tuple(int(h) for h in config.hidden))  # TOML gives a list
-    problems = []
-    for name in [f.name for f in fields(config) if f.name == "lr" or f.name.endswith("_lr")]:
-        if not (0 < getattr(config, name) < 1):
-            problems.append(f"{name} must lie in (0, 1), got {getattr(config, name)}")
-    if not (0 < config.gamma <= 1):
-        problems.append(f"gamma must lie in (0, 1], got {config.gamma}")
-    if not (0 < config.tau <= 1):
-        problems.append(f"tau must lie in (0, 1], got {config.tau}")
-    if config.batch_size < 1:
-        problems.append(f"batch_size must be >= 1, got {config.batch_size}")
-    if config.buffer_size < config.batch_size:
-        problems.append(f"buffer_size ({config.buffer_size}) must be at least batch_size ({config.batch_size})")
-    if not config.hidden or min(config.hidden) < 1:
-        problems.append(f"hidden must be a non-empty tuple of positive sizes, got {config.hidden}")
-    if config.updates_per_step < 1:
-        problems.append(f"updates_per_step must be >= 1, got {config.updates_per_step}")
-    if config.random_steps < 0:
-        problems.append(f"random_steps must be >= 0, got {config.random_steps}")
-    return problems
-
-
 def _raise_if(config, problems: list[str]):
     if problems:
         raise ValueError(f"invalid {type(config).__name__}: " + "; ".join(problems))
@@ -88,7 +64,7 @@ class DDPGConfig(FromDict):
     updates_per_step: int = 1  # one gradient step per environment step, Lillicrap et al. 2016 (Algorithm 1)
 
     def __post_init__(self):
-        problems = _common_problems(self)
+        problems = off_policy_problems(self)
         if self.noise not in ("ou", "gaussian"):
             problems.append(f"noise must be 'ou' or 'gaussian', got {self.noise!r}")
         if not (self.critic_weight_decay >= 0 and math.isfinite(self.critic_weight_decay)):
@@ -126,7 +102,7 @@ class TD3Config(FromDict):
     updates_per_step: int = 1  # author code: one training iteration per environment step
 
     def __post_init__(self):
-        problems = _common_problems(self)
+        problems = off_policy_problems(self)
         for name in ("exploration_noise", "policy_noise", "noise_clip"):
             if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
                 problems.append(f"{name} must be a finite number >= 0, got {getattr(self, name)}")
@@ -158,7 +134,7 @@ class SACv1Config(FromDict):
     updates_per_step: int = 1  # gradient steps per environment step, Table 1
 
     def __post_init__(self):
-        problems = _common_problems(self)
+        problems = off_policy_problems(self)
         if not (self.alpha > 0 and math.isfinite(self.alpha)):
             problems.append(f"alpha must be a finite positive number, got {self.alpha}")
         if not isinstance(self.learn_alpha, bool):

@@ -35,6 +35,31 @@ class FromDict:
         return cls(**values)
 
 
+def off_policy_problems(config) -> list[str]:
+    """What is wrong with the fields every off-policy config shares (SAC's and the baselines'): learning rates,
+    gamma, tau, batch and buffer sizes, hidden sizes, updates per step, random steps. Each config adds its own."""
+    object.__setattr__(config, "hidden", tuple(int(h) for h in config.hidden))  # TOML and JSON give a list
+    problems = []
+    for name in [f.name for f in fields(config) if f.name == "lr" or f.name.endswith("_lr")]:
+        if not (0 < getattr(config, name) < 1):
+            problems.append(f"{name} must lie in (0, 1), got {getattr(config, name)}")
+    if not (0 < config.gamma <= 1):
+        problems.append(f"gamma must lie in (0, 1], got {config.gamma}")
+    if not (0 < config.tau <= 1):
+        problems.append(f"tau must lie in (0, 1], got {config.tau}")
+    if config.batch_size < 1:
+        problems.append(f"batch_size must be >= 1, got {config.batch_size}")
+    if config.buffer_size < config.batch_size:
+        problems.append(f"buffer_size ({config.buffer_size}) must be at least batch_size ({config.batch_size})")
+    if not config.hidden or min(config.hidden) < 1:
+        problems.append(f"hidden must be a non-empty tuple of positive sizes, got {config.hidden}")
+    if config.updates_per_step < 1:
+        problems.append(f"updates_per_step must be >= 1, got {config.updates_per_step}")
+    if config.random_steps < 0:
+        problems.append(f"random_steps must be >= 0, got {config.random_steps}")
+    return problems
+
+
 @dataclass(frozen=True)
 class SACConfig(FromDict):
     """One hyperparameter set for every task: the hyperparameter table of the SAC paper ("Soft Actor-Critic
@@ -68,24 +93,7 @@ class SACConfig(FromDict):
     noise_horizon: int = 1000  # an episode of the MuJoCo robots
 
     def __post_init__(self):
-        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
-        problems = []
-        if not (0 < self.lr < 1):
-            problems.append(f"lr must lie in (0, 1), got {self.lr}")
-        if not (0 < self.gamma <= 1):
-            problems.append(f"gamma must lie in (0, 1], got {self.gamma}")
-        if not (0 < self.tau <= 1):
-            problems.append(f"tau must lie in (0, 1], got {self.tau}")
-        if self.batch_size < 1:
-            problems.append(f"batch_size must be >= 1, got {self.batch_size}")
-        if self.buffer_size < self.batch_size:
-            problems.append(f"buffer_size ({self.buffer_size}) must be at least batch_size ({self.batch_size})")
-        if not self.hidden or min(self.hidden) < 1:
-            problems.append(f"hidden must be a non-empty tuple of positive sizes, got {self.hidden}")
-        if self.updates_per_step < 1:
-            problems.append(f"updates_per_step must be >= 1, got {self.updates_per_step}")
-        if self.random_steps < 0:
-            problems.append(f"random_steps must be >= 0, got {self.random_steps}")
+        problems = off_policy_problems(self)
         if not (self.init_alpha > 0 and math.isfinite(self.init_alpha)):
             problems.append(f"init_alpha must be a finite positive number, got {self.init_alpha}")
         if self.target_entropy is not None and not math.isfinite(self.target_entropy):
