@@ -54,7 +54,7 @@
 #
 # | the sources | here | module | measured in this chapter |
 # |---|---|---|---|
-# | sampling and training in parallel | a sampler process and a learner, weights and transitions in shared memory | `softac.robot.async_sampling` | steps/s, updates/s, policy lag; a simulated 20 ms control period |
+# | sampling and training in parallel | a sampler process and a learner, weights and transitions in shared memory | `softac.robot.async_sampling` | steps/s, updates/s, policy lag; a simulated 20 ms control period; learning against the synchronous loop at equal steps, 3 seeds from the queue |
 # | stop / resume | the run queue's exact checkpoints | `softac.checkpoint`, `softac.runs` | (chapter 5: every long run here goes through it) |
 # | smooth exploration | OU and pink noise inside the reparameterisation; a low-pass action filter | `softac.robot.noise`, `softac.robot.wrappers` | jitter and high-frequency share, live; returns over 3 seeds from the queue |
 # | fast inference | a weights-only file and a numpy forward pass | `softac.robot.deploy` | equality with the agent; batch-1 latency, live |
@@ -87,10 +87,10 @@ from softac.buffer import ReplayBuffer
 from softac.distributions import squashed_sample
 from softac.envs import make_env
 from softac.plotting import plot_learning_curves
-from softac.results import (against_reference, experiment_state, exported_actors, history_verdict, rank_comparison,
-                            statistics_at, variant_table)
+from softac.results import (against_reference, experiment_state, exported_actors, history_verdict, iqm_cell,
+                            rank_comparison, rank_test_p, statistics_at, variant_table)
 from softac.robot import deploy, metrics, noise, perturb, relabel, wrappers
-from softac.robot.async_sampling import AsyncTrainer, SimulatedControlPeriod, allowed_updates
+from softac.robot.async_sampling import AsyncSACConfig, AsyncTrainer, SimulatedControlPeriod, allowed_updates
 from softac.runs import load_plan
 from softac.sac import SAC, SACConfig
 from softac.train import Trainer
@@ -244,13 +244,125 @@ plt.show()
 # all the learning a step gets; the free learner fills the period with updates, and its mean lag comes out close to
 # the updates it does per step (printed beside it): a transition reaches the buffer one control period after its
 # action was chosen, and the learner updated meanwhile. The weights that act are a control period behind, which is what "the robot does
-# not wait" costs. Whether that helps learning at equal environment steps (more
-# updates per step) or hurts it (staler behaviour, a higher update-to-data ratio) is a learning question, and the
-# chapter does not answer it: `benchmarks/async_sampling.py` runs the comparison (`python benchmarks/async_sampling.py
-# --learn-steps 10000 15000`, the synchronous Trainer against the asynchronous loops at equal steps), and no result
-# of it is committed, so nothing is claimed about learning. What the tests pin (`tests/test_robot_async.py`): with
-# $L = 0$ and `weight_sync_every = 1` the asynchronous run is the Trainer's run with the same seed, bit for bit;
-# training goes on during resets; and the sampler is stopped cleanly on an exception in either process and on Ctrl-C.
+# not wait" costs. What the tests pin (`tests/test_robot_async.py`, `tests/test_async_queue.py`): with $L = 0$ and
+# `weight_sync_every = 1` the asynchronous run is the Trainer's run with the same seed, bit for bit, and through the
+# run queue it publishes the synchronous run's evaluation rows; training goes on during resets; and the sampler is
+# stopped cleanly on an exception in either process, on Ctrl-C, and when a queue run finishes, is stopped or fails
+# (the worker closes its trainer).
+#
+# ### The queue's experiment: what does the lag cost, at equal environment steps?
+#
+# The free learner changes two things at once: how old the acting weights are, and how many updates each transition
+# gets. The run plan separates the first. `algo = "sac-async"` (`AsyncRunTrainer`) runs the asynchronous loop at
+# $\kappa = 1$ with chapter 4's `SAC.update`: each of the queue's steps moves exactly one transition into the learner's
+# buffer and does the updates the Trainer would have done by then, so an evaluation at step $n$ sees the same number of
+# transitions and updates as the synchronous run's at step $n$, and only the weights that chose the actions differ. With
+# no control period the simulator is far faster than the learner, so the sampler should sit at its cap, $L$ steps ahead,
+# with the lag near its bound $L + K - 1$; the lag each run measured (its metadata) is printed below. Three experiments
+# of three seeds: Pendulum-v1 with $L = 8$, $K = 1$ (Experiment 1's bound) and with $L = 200$, $K = 50$ (a whole
+# 200-step episode ahead, weights every 50 updates: a bound of 249), 15k steps each, against chapter 4's Pendulum seeds
+# 0-2; and Hopper-v5 with $L = 200$, $K = 50$ for 100k steps, against `ch07-async-hopper-sync`, the synchronous Trainer
+# on the same three seeds (not chapter 5's Hopper runs: seeds 0 and 1 predate the run queue, and seed 0 rerun by today's
+# code does not repeat its committed rows, so they would mix the loop with the code's history). Both synchronous sides
+# used `SAC.update` with the same seeds and hyperparameters; the cell checks that from the metadata. There is no
+# prediction to confirm: how far a policy moves in a few hundred updates, and whether acting with it a little late
+# matters, is what the runs measure. With three seeds against three the exact rank test's smallest p is 0.10 (two of the
+# $\binom{6}{3} = 20$ splits are as extreme as complete separation), so the reading below says which way the seeds point
+# and how strongly, generated from the committed numbers.
+
+# %%
+def with_seeds(results: dict, env_id: str, seeds) -> dict:
+    """``results`` (as ``Plan.results`` returns them) reduced to ``env_id``'s runs with these seeds: the synchronous
+    side of a comparison is the runs with the asynchronous runs' own seeds ({} if none is committed)."""
+    if env_id not in results:
+        return {}
+    run = results[env_id]
+    keep = [i for i, seed in enumerate(run["seeds"]) if seed in seeds]
+    if not keep:
+        return {}
+    return {env_id: {**run, "returns": run["returns"][keep], "seeds": [run["seeds"][i] for i in keep],
+                     "meta": [run["meta"][i] for i in keep]}}
+
+
+def lag_reading(label: str, lagged, synchronous) -> str:
+    """What the final returns of the asynchronous seeds say against the synchronous seeds', whichever way they go."""
+    if lagged is None or synchronous is None:
+        missing = [side for side, stats in (("asynchronous", lagged), ("synchronous", synchronous)) if stats is None]
+        return (f"{label}: not run yet (no {' and no '.join(missing)} seed at this step), so nothing is claimed "
+                f"about what the lag costs.")
+    p = rank_test_p(lagged.returns, synchronous.returns)
+    text = (f"{label}: final return IQM {iqm_cell(lagged)} against the synchronous loop's {iqm_cell(synchronous)} "
+            f"({lagged.n_seeds} and {synchronous.n_seeds} seeds), exact two-sided rank test p = {p:.2f}; the "
+            f"asynchronous IQM lies {'inside' if synchronous.worst <= lagged.iqm <= synchronous.best else 'outside'} "
+            f"the synchronous seeds' range ({synchronous.worst:,.0f} to {synchronous.best:,.0f}). ")
+    if lagged.best < synchronous.worst or lagged.worst > synchronous.best:
+        side = "below" if lagged.best < synchronous.worst else "above"
+        text += f"Every asynchronous seed ended {side} every synchronous one, "
+        return text + ("a difference at 5%." if p <= 0.05 else
+                       f"yet p = {p:.2f} is not significant at 5%: these seeds point "
+                       f"{'against' if side == 'below' else 'for'} the lagged loop, and more seeds would be needed to "
+                       f"call it a difference.")
+    return text + ("The seeds overlap: they do not tell the two loops apart, so a cost (or gain) of the lag smaller "
+                   "than the seeds' spread is neither shown nor ruled out.")
+
+
+# each asynchronous experiment against the synchronous runs it shares its seeds with
+async_experiments = {"ch07-async-pendulum-lead8": "ch04-pendulum-15k",
+                     "ch07-async-pendulum-lead200": "ch04-pendulum-15k",
+                     "ch07-async-hopper-lead200": "ch07-async-hopper-sync"}
+async_curves = {}
+for name, sync_name in async_experiments.items():
+    spec, (env_id,) = plan.experiments[name], plan.experiments[name]["envs"]
+    step = plan.items_of(name)[0].steps
+    assert step == plan.items_of(sync_name)[0].steps  # compared at the same step count
+    label = f"L = {spec['config']['max_lead']}, K = {spec['config']['weight_sync_every']}"
+    lagged_runs = plan.results(name)
+    synchronous_runs = with_seeds(plan.results(sync_name), env_id, spec["seeds"])
+    for experiment in (name, sync_name):
+        print(experiment_state(plan, experiment).note())
+    print(variant_table({f"synchronous ({sync_name}, seeds {spec['seeds']})": (synchronous_runs, env_id, step),
+                         f"asynchronous, {label}": (lagged_runs, env_id, step)}))
+    metas = [m for results in (lagged_runs, synchronous_runs) for m in results.get(env_id, {"meta": []})["meta"]]
+    # SAC.update on both sides (no "update" in the metadata: a run from before the fused update), and the
+    # synchronous runs' SACConfig equal to the asynchronous one's, field by field
+    assert all(m.get("update", "reference") == "reference" for m in metas)
+    hyperparameters = AsyncSACConfig.from_dict(spec["config"])
+    for m in synchronous_runs.get(env_id, {"meta": []})["meta"]:
+        assert all(getattr(hyperparameters, k) == (tuple(v) if isinstance(v, list) else v)
+                   for k, v in m["sac_config"].items())
+    recorded = [m["async"] for m in lagged_runs.get(env_id, {"meta": []})["meta"] if "async" in m]
+    if recorded:
+        print(f"measured policy lag (updates): mean {np.mean([r['policy_lag_mean'] for r in recorded]):.1f} over "
+              f"{len(recorded)} seed(s), largest {max(r['policy_lag_max'] for r in recorded)}, bound "
+              f"{recorded[0]['policy_lag_bound']}; achieved update ratio "
+              f"{', '.join(str(r['update_ratio']) for r in recorded)}")
+    elif env_id in lagged_runs:
+        print("the published metadata carries no lag measurement")
+    finals = [statistics_at(results[env_id], step) if env_id in results else None
+              for results in (lagged_runs, synchronous_runs)]
+    print(lag_reading(f"{env_id}, {label}", *finals))
+    print()
+    async_curves.setdefault(env_id, {})[f"asynchronous, {label}"] = lagged_runs
+    async_curves[env_id].setdefault("synchronous", synchronous_runs)
+
+fig, axes = plt.subplots(1, len(async_curves), figsize=(11, 3.4))
+for ax, (env_id, curves) in zip(axes, async_curves.items()):
+    drawn = []
+    for label, results in curves.items():
+        if env_id in results:
+            plot_learning_curves(ax, results[env_id]["steps"], results[env_id]["returns"],
+                                 label=f"{label}, seeds {results[env_id]['seeds']}")
+            drawn.append(label)
+    if len(drawn) < len(curves):
+        ax.text(0.5, 0.05, "not run yet: " + ", ".join(c for c in curves if c not in drawn), ha="center", fontsize=7,
+                transform=ax.transAxes)
+    ax.set(title=f"{env_id}: asynchronous against synchronous", xlabel="environment step",
+           ylabel="deterministic return (10 episodes)")
+    ax.xaxis.set_major_formatter(THOUSANDS)
+    if drawn:
+        ax.legend(fontsize=7)
+plt.tight_layout()
+plt.show()
 
 # %% [markdown]
 # ## 2. Smooth exploration
@@ -1120,7 +1232,8 @@ else:
 # * **Asynchronous sampling** keeps a learner busy while a simulated robot keeps its 20 ms clock: more than one update
 #   per environment step where the synchronous loop does one, at the price of a policy lag of several updates; at
 #   $\kappa = 1$ with a bounded lead the run does exactly the Trainer's number of updates and the lag stays within its
-#   bound. Whether asynchrony learns better or worse at equal steps is not measured here.
+#   bound. Whether the lag costs learning at equal steps and equal updates is the queue's comparison in section 1,
+#   read from its committed runs; until they are committed, nothing is claimed.
 # * **Smooth exploration**: OU and pink noise keep every step's $\varepsilon_t$ $\mathcal N(0, 1)$ (exactly by
 #   construction; measured over many chains), so the actions' per-step law at a given $(\mu, \sigma)$ is the $\pi$
 #   whose density SAC computes, while DDPG's unstandardised OU would not be; the behaviour as a whole depends on the
