@@ -1,10 +1,8 @@
 """Chapter 7's asynchronous loop as a run-queue learner (``algo = "sac-async"``, softac.robot.async_sampling's
 AsyncRunTrainer): each step takes exactly one transition and owes the Trainer's update count; in lock step the
 queue publishes the synchronous run's rows bit for bit; no sampler outlives its run (finished, stopped, failed); a
-stopped run restarts from step 0; bad settings are refused by name.
-
-The queue's worker calls ``close()`` after ``work_on``; ``work_on_closing`` below makes that call itself, so that
-these tests hold whether or not ``work_on`` makes it too (``close()`` is idempotent)."""
+stopped run restarts from step 0; bad settings are refused by name. ``work_on`` closes its trainer in a ``finally``;
+``work_on_recording`` below keeps the trainers it built, so that the tests can look for their samplers."""
 import csv
 import json
 import resource
@@ -68,9 +66,8 @@ def experiment(name: str, algo: str, results: str, config: str) -> str:
         """
 
 
-def work_on_closing(run, target, stop, results, root, built: list, report=None):
-    """``runs.work_on``, then ``close()`` on every sac-async trainer it built (collected in ``built``), as the
-    queue's worker does after it."""
+def work_on_recording(run, target, stop, results, root, built: list, report=None):
+    """``runs.work_on``, keeping every sac-async trainer it builds in ``built`` (and closing none itself)."""
     original = runs.ALGORITHMS["sac-async"]
 
     def recording(run_, config):
@@ -82,8 +79,6 @@ def work_on_closing(run, target, stop, results, root, built: list, report=None):
         return runs.work_on(run, target, stop, results, root, report)
     finally:
         runs.ALGORITHMS["sac-async"] = original
-        for trainer in built:
-            trainer.close()
 
 
 class StopAfter(runs.Stop):
@@ -111,7 +106,7 @@ def lock_step(tmp_path_factory):
         "lock-step", "sac-async", "lock_step", TINY_TOML + ", max_lead = 0, weight_sync_every = 1")), folder / "results")
     built = []
     sync = runs.work_on(plan.runs["sync/Pendulum-v1_seed0"], STEPS, runs.Stop(), plan.results_root, folder / "runs")
-    meta = work_on_closing(plan.runs["lock_step/Pendulum-v1_seed0"], STEPS, runs.Stop(), plan.results_root,
+    meta = work_on_recording(plan.runs["lock_step/Pendulum-v1_seed0"], STEPS, runs.Stop(), plan.results_root,
                            folder / "runs", built)
     return {"plan": plan, "folder": folder, "sync": sync, "meta": meta, "trainer": built[0]}
 
@@ -166,6 +161,7 @@ def test_lock_step_queue_run_publishes_the_synchronous_runs_rows_bit_for_bit(loc
     assert published["algo"] == "sac-async" and published["config_class"] == "AsyncSACConfig"
     assert published["config"]["max_lead"] == 0 and published["update"] == "reference" == lock_step["sync"]["update"]
     assert published["resume"] == "none (restarts)" and published["finished"]
+    assert published["async"]["policy_lag_max"] == 0 and published["async"]["updates"] == STEPS - 50  # extra_meta
 
 
 def test_a_finished_run_leaves_no_sampler_and_measured_no_lag(lock_step):
@@ -183,14 +179,14 @@ def test_a_stopped_run_restarts_from_step_0(lock_step, tmp_path):
     publishes the rows of the run that was never stopped."""
     plan, built = lock_step["plan"], []
     run = plan.runs["lock_step/Pendulum-v1_seed0"]
-    stopped = work_on_closing(run, STEPS, StopAfter(150), tmp_path / "results", tmp_path / "runs", built)
+    stopped = work_on_recording(run, STEPS, StopAfter(150), tmp_path / "results", tmp_path / "runs", built)
     assert stopped["steps_done"] == 150 and not stopped["finished"]
     assert_sampler_gone(built[0])
     assert not list((tmp_path / "runs").rglob("ckpt-*.pt"))  # nothing to resume from
     published = tmp_path / "results" / "lock_step" / "Pendulum-v1_seed0.csv"
     assert [int(r["step"]) for r in csv.DictReader(published.open())] == [100]
     seen = []
-    again = work_on_closing(run, STEPS, runs.Stop(), tmp_path / "results", tmp_path / "runs", built,
+    again = work_on_recording(run, STEPS, runs.Stop(), tmp_path / "results", tmp_path / "runs", built,
                             report=lambda step, target, last: seen.append(step))
     assert seen == list(range(1, STEPS + 1)) and again["resumes"] == [] and again["run_uid"] != stopped["run_uid"]
     assert_sampler_gone(built[1])
@@ -200,8 +196,8 @@ def test_a_stopped_run_restarts_from_step_0(lock_step, tmp_path):
 
 # ----------------------------------------------------------------------------------------- failures
 def test_an_exception_during_work_on_leaves_no_sampler(lock_step, tmp_path):
-    """An evaluation, a report or anything else of work_on's failing mid-run: the worker's close() stops the
-    sampler, which would otherwise be waiting, alive, for the learner (max_lead 0)."""
+    """An evaluation, a report or anything else of work_on's failing mid-run: work_on's close() stops the sampler,
+    which would otherwise be waiting, alive, for the learner (max_lead 0)."""
     run, built = lock_step["plan"].runs["lock_step/Pendulum-v1_seed0"], []
 
     def failing_report(step, target, last):
@@ -209,7 +205,7 @@ def test_an_exception_during_work_on_leaves_no_sampler(lock_step, tmp_path):
             raise RuntimeError("simulated fault in the queue")
 
     with pytest.raises(RuntimeError, match="simulated fault"):
-        work_on_closing(run, STEPS, runs.Stop(), tmp_path / "results", tmp_path / "runs", built, failing_report)
+        work_on_recording(run, STEPS, runs.Stop(), tmp_path / "results", tmp_path / "runs", built, failing_report)
     assert built[0].step_count == 120
     assert_sampler_gone(built[0])
 

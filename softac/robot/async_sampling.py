@@ -42,6 +42,10 @@ forking a process that holds torch's thread pools is fragile.
 Asynchrony costs exact reproducibility: which weights chose which action depends on timing. The seed still fixes
 every random generator, and ``max_lead=0`` fixes which weights act at each step; with ``weight_sync_every=1`` too,
 the run is the Trainer's with the same seed, bit for bit (tests/test_robot_async.py checks it).
+
+The run queue drives the same learner loop one environment step at a time: ``AsyncRunTrainer`` (the plan's
+``algo = "sac-async"``, configured by ``AsyncSACConfig``) takes exactly one transition per ``step()``, so that the
+queue's evaluations see as many transitions and updates as the synchronous Trainer's (tests/test_async_queue.py).
 """
 from __future__ import annotations
 
