@@ -98,7 +98,11 @@ from softac.train import Trainer
 QUICK = quick_mode()
 THOUSANDS = FuncFormatter(lambda x, _: f"{x / 1000:g}k")  # environment steps on an axis
 plan = load_plan()
-ch05 = plan.results("ch05-robots-100k")  # chapter 5's SAC: the white-noise, undelayed, nominal reference
+# SAC as it is on Hopper-v5, by today's code (chapter 6's twin-critic runs; their diagnostics leave training
+# untouched): the white-noise, undelayed reference of this chapter's Hopper variants, which run the same code.
+# Chapter 5's Hopper seeds 0 and 1 were made by earlier code (seed 0 rerun today does not repeat its rows)
+white_runs = plan.results("ch06-twin-q")
+REFERENCE_STEPS = plan.items_of("ch06-twin-q")[0].steps
 ch05_actors = exported_actors(plan, "ch05-robots-100k")
 hopper_actors = {seed: path for (env_id, seed), path in ch05_actors.items() if env_id == "Hopper-v5"}
 ant_actors = {seed: path for (env_id, seed), path in ch05_actors.items() if env_id == "Ant-v5"}
@@ -254,17 +258,19 @@ plt.show()
 #
 # The free learner changes two things at once: how old the acting weights are, and how many updates each transition
 # gets. The run plan separates the first. `algo = "sac-async"` (`AsyncRunTrainer`) runs the asynchronous loop at
-# $\kappa = 1$ with chapter 4's `SAC.update`: each of the queue's steps moves exactly one transition into the learner's
+# $\kappa = 1$ with the gradient step of the synchronous runs it is compared with (chapter 4's `SAC.update` on
+# Pendulum, the fused update on Hopper): each of the queue's steps moves exactly one transition into the learner's
 # buffer and does the updates the Trainer would have done by then, so an evaluation at step $n$ sees the same number of
 # transitions and updates as the synchronous run's at step $n$, and only the weights that chose the actions differ. With
 # no control period the simulator is far faster than the learner, so the sampler should sit at its cap, $L$ steps ahead,
 # with the lag near its bound $L + K - 1$; the lag each run measured (its metadata) is printed below. Three experiments
 # of three seeds: Pendulum-v1 with $L = 8$, $K = 1$ (Experiment 1's bound) and with $L = 200$, $K = 50$ (a whole
 # 200-step episode ahead, weights every 50 updates: a bound of 249), 15k steps each, against chapter 4's Pendulum seeds
-# 0-2; and Hopper-v5 with $L = 200$, $K = 50$ for 100k steps, against `ch07-async-hopper-sync`, the synchronous Trainer
-# on the same three seeds (not chapter 5's Hopper runs: seeds 0 and 1 predate the run queue, and seed 0 rerun by today's
-# code does not repeat its committed rows, so they would mix the loop with the code's history). Both synchronous sides
-# used `SAC.update` with the same seeds and hyperparameters; the cell checks that from the metadata. There is no
+# 0-2; and Hopper-v5 with $L = 200$, $K = 50$ for 100k steps, against chapter 6's `ch06-twin-q`, SAC by today's code
+# on the same three seeds (its diagnostics leave training untouched; not chapter 5's Hopper runs: seeds 0 and 1 predate
+# the run queue, and seed 0 rerun by today's code does not repeat its committed rows, so they would mix the loop with
+# the code's history). Each pair used one gradient step, the same seeds and the same hyperparameters; the cell checks
+# that from the metadata. There is no
 # prediction to confirm: how far a policy moves in a few hundred updates, and whether acting with it a little late
 # matters, is what the runs measure. With three seeds against three the exact rank test's smallest p is 0.10 (two of the
 # $\binom{6}{3} = 20$ splits are as extreme as complete separation), so the reading below says which way the seeds point
@@ -309,7 +315,7 @@ def lag_reading(label: str, lagged, synchronous) -> str:
 # each asynchronous experiment against the synchronous runs it shares its seeds with
 async_experiments = {"ch07-async-pendulum-lead8": "ch04-pendulum-15k",
                      "ch07-async-pendulum-lead200": "ch04-pendulum-15k",
-                     "ch07-async-hopper-lead200": "ch07-async-hopper-sync"}
+                     "ch07-async-hopper-lead200": "ch06-twin-q"}
 async_curves = {}
 for name, sync_name in async_experiments.items():
     spec, (env_id,) = plan.experiments[name], plan.experiments[name]["envs"]
@@ -323,9 +329,9 @@ for name, sync_name in async_experiments.items():
     print(variant_table({f"synchronous ({sync_name}, seeds {spec['seeds']})": (synchronous_runs, env_id, step),
                          f"asynchronous, {label}": (lagged_runs, env_id, step)}))
     metas = [m for results in (lagged_runs, synchronous_runs) for m in results.get(env_id, {"meta": []})["meta"]]
-    # SAC.update on both sides (no "update" in the metadata: a run from before the fused update), and the
-    # synchronous runs' SACConfig equal to the asynchronous one's, field by field
-    assert all(m.get("update", "reference") == "reference" for m in metas)
+    # one gradient step on both sides (no "update" in the metadata: a run from before the fused update, SAC.update),
+    # and the synchronous runs' SACConfig equal to the asynchronous one's, field by field
+    assert len({m.get("update", "reference") for m in metas}) <= 1
     hyperparameters = AsyncSACConfig.from_dict(spec["config"])
     for m in synchronous_runs.get(env_id, {"meta": []})["meta"]:
         assert all(getattr(hyperparameters, k) == (tuple(v) if isinstance(v, list) else v)
@@ -681,25 +687,25 @@ if smoothness:
 #
 # The source's worry is the hardware; the learner's is whether smoother exploration explores worse. The run plan
 # trains SAC on Hopper-v5 with pink noise (`ch07-pink-noise`) and behind the 10 Hz filter
-# (`ch07-lowpass`, on `softac/Hopper-lowpass10hz-v0`), three seeds of 100k steps each, against chapter 5's
-# white-noise runs (`ch05-robots-100k`). The claim that could fail: each variant's return stays within the seed noise
+# (`ch07-lowpass`, on `softac/Hopper-lowpass10hz-v0`), three seeds of 100k steps each, against white-noise SAC by the
+# same code on the same seeds (chapter 6's `ch06-twin-q`). The claim that could fail: each variant's return stays within the seed noise
 # of white-noise SAC, i.e. its IQM lies inside the white runs' worst-to-best range. The filtered runs are evaluated
 # behind the filter, on a robot that is harder to control, so their return answers a different question (can SAC
 # learn through the filter?) and not "is the filter free". The lines below are generated from the committed numbers.
 
 # %%
-STEPS = {name: plan.items_of(name)[0].steps for name in ("ch05-robots-100k", "ch07-pink-noise", "ch07-lowpass")}
-smooth_variants = {"white noise (chapter 5)": (ch05, "Hopper-v5", STEPS["ch05-robots-100k"]),
+STEPS = {name: plan.items_of(name)[0].steps for name in ("ch07-pink-noise", "ch07-lowpass")}
+smooth_variants = {"white noise (ch06-twin-q)": (white_runs, "Hopper-v5", REFERENCE_STEPS),
                    "pink noise": (plan.results("ch07-pink-noise"), "Hopper-v5", STEPS["ch07-pink-noise"]),
                    "10 Hz filter": (plan.results("ch07-lowpass"), "softac/Hopper-lowpass10hz-v0",
                                     STEPS["ch07-lowpass"])}
-for name in ("ch07-pink-noise", "ch07-lowpass"):
+for name in ("ch06-twin-q", "ch07-pink-noise", "ch07-lowpass"):
     print(experiment_state(plan, name).note())
 print(variant_table(smooth_variants))
 smooth_stats = {label: statistics_at(results[env_id], step) if env_id in results else None
                 for label, (results, env_id, step) in smooth_variants.items()}
 for label in ("pink noise", "10 Hz filter"):
-    print(against_reference(label, smooth_stats[label], "white noise", smooth_stats["white noise (chapter 5)"]))
+    print(against_reference(label, smooth_stats[label], "white noise", smooth_stats["white noise (ch06-twin-q)"]))
 
 
 def plot_variants(ax, variants: dict, title: str) -> list[str]:
@@ -922,7 +928,8 @@ for t in range(5):
 # ### The queue's experiment: the delayed Hopper with and without the history
 #
 # `ch07-delay1` trains SAC on the delayed Hopper with the plain 11-number observation, `ch07-delay1-history4` with the
-# 56-number history, three seeds of 100k steps each; chapter 5's undelayed Hopper-v5 runs say what the delay costs.
+# 56-number history, three seeds of 100k steps each; SAC on the undelayed Hopper-v5 by the same code and seeds
+# (`ch06-twin-q`) says what the delay costs.
 # There is no prediction to confirm: the history restores the Markov property but quadruples the input, and at one
 # step of 8 ms the missing action may matter little to a learner that sees the joint velocities. The reading below is
 # generated from the committed numbers, whichever way they go.
@@ -931,7 +938,7 @@ for t in range(5):
 delay_names = ("ch07-delay1", "ch07-delay1-history4")
 for name in delay_names:
     print(experiment_state(plan, name).note())
-delay_variants = {"no delay (chapter 5)": (ch05, "Hopper-v5", STEPS["ch05-robots-100k"]),
+delay_variants = {"no delay (ch06-twin-q)": (white_runs, "Hopper-v5", REFERENCE_STEPS),
                   "delay 1, plain": (plan.results("ch07-delay1"), "softac/Hopper-delay1-v0",
                                      plan.items_of("ch07-delay1")[0].steps),
                   "delay 1, history 4": (plan.results("ch07-delay1-history4"), "softac/Hopper-delay1-history4-v0",
@@ -940,7 +947,7 @@ print(variant_table(delay_variants))
 delay_stats = {label: statistics_at(results[env_id], step) if env_id in results else None
                for label, (results, env_id, step) in delay_variants.items()}
 print(history_verdict(delay_stats["delay 1, plain"], delay_stats["delay 1, history 4"],
-                      delay_stats["no delay (chapter 5)"], k=k, obs_dim=obs_dim, act_dim=act_dim))
+                      delay_stats["no delay (ch06-twin-q)"], k=k, obs_dim=obs_dim, act_dim=act_dim))
 fig, ax = plt.subplots(figsize=(7, 3.6))
 drawn = plot_variants(ax, delay_variants, "Hopper with a one-step action delay")
 plt.tight_layout()

@@ -114,8 +114,10 @@ def _results_with_chapter5(plan) -> Path:
 
 def test_the_chapter_compares_and_measures_what_has_been_committed(monkeypatch, plan):
     root = _results_with_chapter5(plan)
+    for seed, value in enumerate([1000.0, 1300.0, 1500.0]):  # white-noise SAC by today's code (ch06-twin-q)
+        publish(plan, "ch06-twin-q", seed, BUDGET, value)
     pink = exported_actor(SAC, "Hopper-v5", exploration_noise="pink")
-    for seed, value in enumerate([1200.0, 1000.0, 1100.0]):  # inside chapter 5's white range (719 to 1,569)
+    for seed, value in enumerate([1200.0, 1000.0, 1100.0]):  # inside the white range (1,000 to 1,500)
         publish(plan, "ch07-pink-noise", seed, BUDGET, value, pink)
     publish(plan, "ch07-lowpass", 0, 40_000, 300.0)  # partly run
     for seed, value in enumerate([500.0, 600.0, 550.0]):
@@ -128,10 +130,11 @@ def test_the_chapter_compares_and_measures_what_has_been_committed(monkeypatch, 
     text = run_chapter(CHAPTER, monkeypatch, root)
     assert "ch07-pink-noise: complete, Hopper-v5 seeds [0, 1, 2] at 100,000 steps" in text
     assert "ch07-lowpass: partly run" in text and "seed 0 at 40,000" in text
-    assert "pink noise's IQM (1,100) lies inside white noise's worst-to-best range" in text
+    assert "pink noise's IQM (1,100) lies inside white noise's worst-to-best range (1,000 to 1,500 over 3 seeds)" in text
+    assert "Without the delay SAC reached an IQM of 1,267" in text  # the same reference, undelayed
     assert "10 Hz filter: no seed at this step yet" in text
     assert "Every history seed ended above every plain seed" in text and "the history, which holds" in text
-    assert "plotted: ['white noise (chapter 5)', 'pink noise', '10 Hz filter']" in text  # partly run: drawn so far
+    assert "plotted: ['white noise (ch06-twin-q)', 'pink noise', '10 Hz filter']" in text  # partly run: drawn so far
     assert text.count("ch07-pink-noise seed ") == 3 and "(pink sampling)" in text  # the trained pink actors measured
     assert "ch07-lowpass: no exported actor yet" in text
     for kind in ("push", "friction", "mass", "terrain"):
@@ -145,7 +148,8 @@ def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(monke
         assert f"{name}: not run yet" in text
     assert "The delayed runs are not compared yet" in text and "Read:" not in text
     assert "ch07-td3-ant has no exported actor yet" in text
-    assert "pink noise: no seed at this step yet" in text
+    assert "pink noise and white noise: no seed at this step yet" in text  # nor the reference (ch06-twin-q)
+    assert "ch06-twin-q: not run yet" in text
 
 
 def _publish_flat(plan, experiment: str, seed: int, first: int, last: int, value: float):
