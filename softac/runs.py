@@ -388,7 +388,7 @@ def _continuation_source(spec: dict, experiments: dict, fail) -> dict | None:
             fail("relabel = true needs start_from (the run whose stored transitions are relabelled)", "relabel")
         return None
     name = spec["start_from"]
-    if name not in experiments:
+    if not isinstance(name, str) or name not in experiments:
         fail(f"start_from names {name!r}, which is not an earlier experiment of the plan", "start_from")
     source = experiments[name]
     if "start_from" in source:
@@ -398,6 +398,13 @@ def _continuation_source(spec: dict, experiments: dict, fail) -> dict | None:
              f"{spec['algo']!r}, the source's {source['algo']!r}", "start_from")
     if len(source["envs"]) != 1:
         fail(f"start_from: {name!r} has {len(source['envs'])} environments; a source must have one", "start_from")
+    import gymnasium as gym
+
+    (source_env,) = source["envs"]
+    for env_id in spec["envs"]:  # stored transitions are valid experience only of the robot that collected them
+        if env_id != source_env and gym.spec(env_id).kwargs.get("base_id") != source_env:
+            fail(f"start_from: {env_id!r} is neither {name!r}'s environment {source_env!r} nor a reward variant of it "
+                 "(softac.robot.relabel.register_reward_variant): its stored transitions are another robot's", "envs")
     missing = sorted(set(spec["seeds"]) - set(source["seeds"]))
     if missing:
         fail(f"start_from: {name!r} has no seeds {missing}", "seeds")
@@ -632,7 +639,8 @@ def _meta(run: Run, trainer, rows, wall: float, uid: str, target: int, resumes: 
             "update": getattr(trainer, "update_name", run.algo),  # fused or reference (SAC's gradient step)
             "softac_version": softac.__version__, "torch": torch.__version__, "gymnasium": gym.__version__,
             "threads": torch.get_num_threads(), "cpu": _cpu_name(), "host": platform.node(),
-            "wall_time_s": round(wall, 1), "env_steps_per_s": round(done / wall, 1) if wall else None,
+            "wall_time_s": round(wall, 1),  # a continuation's steps/s: its own (its source's steps were the source's)
+            "env_steps_per_s": round((done - run.start_steps) / wall, 1) if wall else None,
             "cpu_time_s": round(cpu, 1), "core_hours": round(cpu / 3600, 3),  # CPU time: fair under contention
             "checkpoint_every": run.checkpoint_every, "resume": "none (restarts)" if run.algo in RESTARTS else
             "exact" if all(r == "exact" for r in resumes if not r.startswith("continued from")) else
@@ -713,19 +721,32 @@ def work_on(run: Run, target: int, stop: Stop, results_root: Path = DEFAULT_RESU
 def _continuation(run: Run, config, root: Path | None):
     """A continuation's Trainer: its source run's checkpoint at ``run.start_steps`` on ``run.env_id``, every stored
     reward recomputed under that environment's reward if ``run.relabel`` (eq. relabel), else kept as stored."""
+    from softac.checkpoint import latest_good
     from softac.robot.relabel import checkpoint_config, continue_with_reward, trainer_from_checkpoint
 
     results, name = run.start_from.split("/", 1)  # "<results>/<env id>_seed<seed>"; results has no "/"
-    source = RunFiles(replace(run, results=results, env_id=name.rsplit("_seed", 1)[0], start_from=""), root)
-    saved = source.load()
-    if saved is None or saved[2].get("steps_done") != run.start_steps:
-        found = "no checkpoint" if saved is None else f"a checkpoint at {saved[2].get('steps_done'):,} steps"
+    source_env = name.rsplit("_seed", 1)[0]
+    source = RunFiles(replace(run, results=results, env_id=source_env, start_from=""), root)
+    # read only (not RunFiles.load, which renames bad checkpoints): the source is another run, whose lock we do not
+    # hold, and its sibling continuations may be reading it at the same moment
+    found = latest_good(source.checkpoints())
+    meta = json.loads(found[1]["meta"]) if found is not None else {}
+    if found is None or meta.get("steps_done") != run.start_steps:
+        held = "no checkpoint" if found is None else f"a checkpoint at {meta.get('steps_done'):,} steps"
         raise RunSkipped(f"it starts from {run.start_from} at {run.start_steps:,} steps, and {source.folder} holds "
-                         f"{found} (finish that run on this machine first)")
-    state = saved[0]
+                         f"{held} (finish that run on this machine first)")
+    state = found[1]["trainer"]
     if checkpoint_config(state) != config:
         raise PlanError(f"{run.key}: the checkpoint of {run.start_from} was made with another config "
                         f"({checkpoint_config(state)}) than the plan's ({config})")
+    # the source as the plan defines it (the buffer's info keys above all: the continuation's resumes build its
+    # buffer with the plan's, and a checkpoint without them would leave their values unknown, nan, silently)
+    expected = {"algo": run.algo, "env_id": source_env, "seed": run.seed, "config": run.overrides,
+                "info_keys": list(run.info_keys) or None}
+    made = {key: meta.get("fingerprint", {}).get(key) for key in expected}
+    if made != expected:
+        raise PlanError(f"{run.key}: the checkpoint of {run.start_from} in {source.folder} was made by a different "
+                        f"definition ({made}) than the plan's ({expected}); rerun that run")
     if run.relabel:
         return continue_with_reward(state, run.env_id, seed=run.seed, capacity=run.steps)
     return trainer_from_checkpoint(state, run.env_id, seed=run.seed, capacity=run.steps)

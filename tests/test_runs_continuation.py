@@ -2,6 +2,7 @@
 reward variant, its stored rewards relabelled (eq. relabel) or kept; its buffer keeps the plan's info values; it
 waits for its source, resumes exactly, and bad plans are clear errors."""
 import csv
+import shutil
 import textwrap
 from pathlib import Path
 
@@ -11,13 +12,16 @@ import torch
 
 from softac import runs
 from softac.checkpoint import load_verified
-from softac.robot.relabel import PendulumReward, continue_with_reward, reward_of
+from softac.envs import make_env
+from softac.robot.relabel import PendulumReward, continue_with_reward, reward_of, trainer_from_checkpoint
+from softac.train import evaluate
 
 TINY = '{ hidden = [32, 32], random_steps = 150, batch_size = 64, buffer_size = 5000 }'
 
 
 def write_plan(folder: Path, source_env="Pendulum-v1", new_env="softac/Pendulum-torque0.1-v0", source_steps=300,
-               steps=500, info_keys="[]", continuation="relabel = true", start_from='"old"', extra="") -> Path:
+               steps=500, info_keys="[]", continuation="relabel = true", start_from='"old"', extra="",
+               seeds="[0]") -> Path:
     plan = folder / "plan.toml"
     plan.write_text(textwrap.dedent(f"""\
         [defaults]
@@ -40,7 +44,7 @@ def write_plan(folder: Path, source_env="Pendulum-v1", new_env="softac/Pendulum-
         chapter = 7
         results = "new"
         envs = ["{new_env}"]
-        seeds = [0]
+        seeds = {seeds}
         steps = {steps}
         start_from = {start_from}
         {continuation}
@@ -70,7 +74,14 @@ def test_a_continuation_starts_from_its_sources_checkpoint_with_rewards_relabell
     assert meta["resumes"][0].startswith("continued from old/Pendulum-v1_seed0 at 300 steps")
     # its rows begin where the source ended: the old policy under the new reward, then every 100 new steps
     path = tmp_path / "results" / "new" / "softac" / "Pendulum-torque0.1-v0_seed0.csv"
-    assert [row["step"] for row in csv.DictReader(path.open())] == ["300", "400", "500"]
+    published = list(csv.DictReader(path.open()))
+    assert [row["step"] for row in published] == ["300", "400", "500"]
+    # the first row, computed here independently: the source's agent on the new environment, with the evaluation
+    # seeds of step 300 (seed + 10,000 + step). On the old environment (Pendulum-v1's smaller torque cost) it differs
+    agent = trainer_from_checkpoint(source, "softac/Pendulum-torque0.1-v0", seed=0).agent
+    on_new = evaluate(agent, make_env("softac/Pendulum-torque0.1-v0"), 2, seed=10_300)
+    on_old = evaluate(agent, make_env("Pendulum-v1"), 2, seed=10_300)
+    assert float(published[0]["return_mean"]) == round(float(on_new.mean()), 2) != round(float(on_old.mean()), 2)
     state = newest_state(root, "new/softac/Pendulum-torque0.1-v0_seed0")
     old_rows = source["buffer"]["storage"][:300]
     new_rows = state["buffer"]["storage"][:300]
@@ -115,13 +126,18 @@ def test_a_continuation_on_a_robot_keeps_the_info_values_and_resumes_exactly(tmp
     source = newest_state(root, "old/Hopper-v5_seed0")
     assert source["buffer"]["info"].shape == (300, 2) and torch.isfinite(source["buffer"]["info"]).all()
     (tmp_path / "runs2").mkdir()
-    import shutil
-
     shutil.copytree(root / "old", tmp_path / "runs2" / "old")  # the same source for the stopped continuation
     train(straight, new_key, 600, root)
     stopped = runs.load_plan(plan_path, tmp_path / "stopped")
     for target in (370, 480, 600):  # stopped mid-episode, resumed by a fresh trainer each time
-        train(stopped, new_key, target, tmp_path / "runs2")
+        meta = train(stopped, new_key, target, tmp_path / "runs2")
+        # the resumes go on from the continuation's own checkpoint: with its source gone, a queue that started over
+        # from the source (which gives the same end state: the continuation is deterministic) fails here
+        shutil.rmtree(tmp_path / "runs2" / "old", ignore_errors=True)
+    assert meta["resumes"] == [f"continued from old/Hopper-v5_seed0 at 300 steps, rewards relabelled", "exact", "exact"]
+    assert meta["resume"] == "exact"
+    # its rate counts its own 300 steps, not the 600 of its step count (wall_time_s is rounded to 0.1 s)
+    assert 300 / 1.5 < meta["env_steps_per_s"] * meta["wall_time_s"] < 300 * 1.5
     a, b = newest_state(root, new_key), newest_state(tmp_path / "runs2", new_key)
     assert all(torch.equal(a["agent"]["actor"][k], b["agent"]["actor"][k]) for k in a["agent"]["actor"])
     assert torch.equal(a["buffer"]["storage"], b["buffer"]["storage"])
@@ -148,6 +164,35 @@ def test_a_continuation_waits_for_its_source_and_needs_its_checkpoint_on_this_ma
         train(plan, "new/softac/Pendulum-torque0.1-v0_seed0", 500, other_machine)
 
 
+def test_a_continuation_reads_its_sources_checkpoints_without_touching_them(tmp_path):
+    """The source's newest checkpoint damaged: the continuation does not start from the one before (200 steps, the
+    wrong policy and buffer) and says so; and it leaves the source's folder as it was (it holds no lock on it)."""
+    plan = runs.load_plan(write_plan(tmp_path), tmp_path / "results")
+    root = tmp_path / "runs"
+    train(plan, "old/Pendulum-v1_seed0", 300, root)
+    newest = root / "old" / "Pendulum-v1_seed0" / "ckpt-0000000300.pt"
+    newest.write_bytes(newest.read_bytes()[:-10])  # its checksum no longer matches
+    before = sorted(path.name for path in newest.parent.iterdir())
+    with pytest.raises(runs.RunSkipped, match="holds a checkpoint at 200 steps"):
+        train(plan, "new/softac/Pendulum-torque0.1-v0_seed0", 500, root)
+    assert sorted(path.name for path in newest.parent.iterdir()) == before
+    assert not list((root / "new").rglob("ckpt-*.pt"))  # nothing started
+
+
+def test_a_source_checkpoint_made_by_another_definition_is_a_clear_error(tmp_path):
+    """The source trained without the info keys that the plan now gives it: a continuation from that checkpoint
+    would keep no info values, and its resumes (which build the plan's buffer) would mark them unknown, silently."""
+    keys = f"{list(reward_of('softac/Hopper-speed1-v0').info_keys)}".replace("'", '"')
+    root = tmp_path / "runs"
+    without = runs.load_plan(write_plan(tmp_path, "Hopper-v5", "softac/Hopper-speed1-v0", 200, 300, "[]",
+                                        "relabel = false"), tmp_path / "results")
+    train(without, "old/Hopper-v5_seed0", 200, root)
+    now = runs.load_plan(write_plan(tmp_path, "Hopper-v5", "softac/Hopper-speed1-v0", 200, 300, keys,
+                                    "relabel = false"), tmp_path / "results")
+    with pytest.raises(runs.PlanError, match="made by a different definition"):
+        train(now, "new/softac/Hopper-speed1-v0_seed0", 300, root)
+
+
 @pytest.mark.parametrize("change, expected", [
     (dict(start_from='"nothing"'), "start_from names 'nothing'"),
     (dict(continuation='relabel = true\nconfig = { hidden = [16, 16] }'), "its source's config"),
@@ -161,6 +206,13 @@ def test_a_continuation_waits_for_its_source_and_needs_its_checkpoint_on_this_ma
                 f'seeds = [0]\nsteps = 900\nconfig = {TINY}\n'), "past the checkpoint it needs"),
     (dict(extra='\n[[experiment]]\nname = "p"\nchapter = 6\nresults = "p"\nalgo = "ppo"\nenvs = ["Pendulum-v1"]\n'
                 'seeds = [0]\nsteps = 900\ninfo_keys = ["a"]\n'), "cannot keep info values"),
+    (dict(start_from='["old"]'), "start_from names \\['old'\\]"),
+    (dict(new_env="softac/Hopper-speed1-v0", continuation="relabel = false"), "its stored transitions are another"),
+    (dict(continuation='relabel = true\nalgo = "td3"'), "the source's 'sac'"),
+    (dict(seeds="[0, 1]"), "has no seeds \\[1\\]"),
+    (dict(extra='\n[[experiment]]\nname = "third"\nchapter = 7\nresults = "third"\n'
+                'envs = ["softac/Pendulum-torque0.1-v0"]\nseeds = [0]\nsteps = 700\nstart_from = "new"\n'),
+     "is itself a continuation"),
 ])
 def test_a_bad_continuation_is_a_clear_plan_error(tmp_path, change, expected):
     with pytest.raises(runs.PlanError, match=expected):
