@@ -5,6 +5,7 @@ stopped run restarts from step 0; bad settings are refused by name. ``work_on`` 
 ``work_on_recording`` below keeps the trainers it built, so that the tests can look for their samplers."""
 import csv
 import json
+import math
 import resource
 import textwrap
 from pathlib import Path
@@ -142,6 +143,78 @@ def test_each_step_takes_one_transition_and_owes_the_synchronous_update_count():
     assert 0.5 * os_cpu <= trainer.extra_cpu_time_s() <= os_cpu + 0.05, (trainer.extra_cpu_time_s(), os_cpu)
 
 
+@pytest.mark.parametrize("ratio, lead, sync_every, bound", [(1.0, 5, 3, 7), (0.5, 5, 3, 5)])
+def test_the_lag_stays_within_its_bound_and_the_sampler_within_its_lead(ratio, lead, sync_every, bound):
+    """max_lead L and weight_sync_every K through the queue's step(): after step k (k >= s0) the learner has done
+    U(k) updates, so the sampler may have written up to the last t with U(t - 1 - L) <= U(k) (k + L + 1 at
+    kappa = 1),
+    and no action is older than U(t - 1) - U(t - 1 - L) + K - 1 <= ceil(kappa L) + K - 1 updates when it arrives:
+    L + K - 1 = 7 at kappa = 1, ceil(2.5) + 2 = 5 at kappa = 0.5. With K = 3 some action is stale (the weights of
+    update 0 act while update 1 is done), so a lag of 0 everywhere would mean the lag was not measured."""
+    steps, s0 = 150, 50
+    trainer = AsyncRunTrainer("Pendulum-v1", 0, AsyncSACConfig(**TINY, update_ratio=ratio, max_lead=lead,
+                                                                weight_sync_every=sync_every), steps,
+                              start_method="forkserver")
+    try:
+        for k in range(1, steps + 1):
+            trainer.step()
+            assert trainer.trainer.updates == allowed_updates(k, s0, ratio) == math.floor(ratio * max(0, k - s0))
+            # the last step the sampler may have taken: t with U(t - 1 - L) <= U(k); k + L + 1 at kappa = 1
+            last = k + 1
+            while allowed_updates(last - lead, s0, ratio) <= trainer.trainer.updates:
+                last += 1
+            assert k + trainer.extra_meta()["async"]["sampler_ahead"] <= last, f"step {k}"
+            assert ratio != 1.0 or k < s0 or last == k + lead + 1
+        meta = trainer.extra_meta()["async"]
+    finally:
+        trainer.close()
+    lags = trainer.trainer.policy_lags[trainer.trainer.policy_lags >= 0]
+    assert meta["policy_lag_bound"] == bound and meta["max_lead"] == lead and meta["weight_sync_every"] == sync_every
+    assert 1 <= lags.max() == meta["policy_lag_max"] <= bound and meta["policy_actions"] == steps - s0
+    assert_sampler_gone(trainer)
+
+
+class HookedTrainer(Trainer):
+    """softac's Trainer with the hooks a learner with processes of its own gives the queue, made observable: 10 CPU
+    seconds of "another process" per step, its own metadata, and a count of close() calls."""
+
+    closed = 0
+
+    def close(self):
+        HookedTrainer.closed += 1
+
+    def extra_cpu_time_s(self) -> float:
+        return 10.0 * self.step_count
+
+    def extra_meta(self) -> dict:
+        return {"hooked": {"steps": self.step_count}}
+
+
+def test_work_on_counts_a_learners_other_cpu_time_publishes_its_metadata_and_closes_it(tmp_path, monkeypatch):
+    """The hooks of runs.work_on, with a learner whose extra CPU time is known: the run's cpu_time_s holds the
+    200 steps' 2,000 s (their growth since the start, not the value), the metadata holds extra_meta(), and
+    close() is called once when the run finishes and once when it fails."""
+    plan = runs.load_plan(write_plan(tmp_path, experiment("hooked", "sac", "hooked", TINY_TOML)), tmp_path / "results")
+    factory = runs.Algorithm(lambda run, config: HookedTrainer(run.env_id, seed=run.seed, config=config,
+                                                              capacity=run.steps), runs.ALGORITHMS["sac"].config)
+    monkeypatch.setitem(runs.ALGORITHMS, "sac", factory)
+    monkeypatch.setattr(HookedTrainer, "closed", 0)
+    run = plan.runs["hooked/Pendulum-v1_seed0"]
+    meta = runs.work_on(run, 200, runs.Stop(), plan.results_root, tmp_path / "runs")
+    assert HookedTrainer.closed == 1 and meta["steps_done"] == 200
+    assert 2000 <= meta["cpu_time_s"] < 2000 + 60 and meta["hooked"] == {"steps": 200}
+    published = json.loads((plan.results_root / "hooked" / "Pendulum-v1_seed0.json").read_text())
+    assert published["hooked"] == {"steps": 200} and published["cpu_time_s"] == meta["cpu_time_s"]
+
+    def failing_report(step, target, last):
+        if step == 250:
+            raise RuntimeError("simulated fault in the queue")
+
+    with pytest.raises(RuntimeError, match="simulated fault"):  # resumed from 200, fails at 250
+        runs.work_on(run, STEPS, runs.Stop(), plan.results_root, tmp_path / "runs", failing_report)
+    assert HookedTrainer.closed == 2
+
+
 # ----------------------------------------------------------------------------------------- lock step is "sac"
 def test_lock_step_queue_run_publishes_the_synchronous_runs_rows_bit_for_bit(lock_step):
     """max_lead 0 and weight_sync_every 1: every evaluation row (deterministic returns, alpha, the overestimation
@@ -225,9 +298,14 @@ class FailingPendulum(gym.Wrapper):
 
 
 def test_a_sampler_failure_surfaces_in_step_and_closes_the_trainer():
+    """The sampler fails at its 30th step, long before the learner gets there (it is let run, in the random phase,
+    to its failure first): the 29 transitions it wrote are taken, and the step that needs the 30th raises."""
     trainer = AsyncRunTrainer(FailingPendulum, 0, AsyncSACConfig(**TINY, max_lead=0), 100, start_method="forkserver")
+    trainer.step()
+    trainer.trainer._process.join(30)  # the sampler has failed; the learner has one transition
+    assert trainer.trainer._process.exitcode is not None and trainer.step_count == 1
     with pytest.raises(SamplerError, match="simulated robot fault"):
-        for _ in range(100):
+        for _ in range(99):
             trainer.step()
     assert trainer.step_count == 29
     assert_sampler_gone(trainer)  # step() closed it without being asked

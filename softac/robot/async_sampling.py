@@ -432,7 +432,7 @@ class AsyncTrainer:
         spec = _SamplerSpec(self.env_spec, self.env_kwargs, self.config, self.seed, steps, self.ring_size, self.s0,
                             self.update_ratio, self.max_lead, self.control_period, self.reset_time)
         self._report_conn, child_conn = ctx.Pipe(duplex=False)
-        self._report = None
+        self._report = self._failure = None  # the sampler's report, or the SamplerError it failed with
         self._process = ctx.Process(target=_sampler_main, args=(spec, shared, child_conn), daemon=True,
                                     name="softac-sampler")
         try:
@@ -450,7 +450,14 @@ class AsyncTrainer:
             self._ingest(target)
             if timing["first_data"] is None and self.received:
                 timing["first_data"] = time.perf_counter()
-            sampler_done = self._sampler_finished()
+            try:
+                sampler_done = self._sampler_finished()
+            except SamplerError:
+                # the rows it wrote before it failed are good data: the failure surfaces when the learner needs a
+                # row that was never written, whatever the timing (the learner may be far behind the sampler)
+                if self.received < target and self._shared.written.value <= self.received:
+                    raise
+                sampler_done = False
             if sampler_done:
                 if timing["updates_at_report"] is None:
                     timing["updates_at_report"] = self.updates
@@ -514,6 +521,8 @@ class AsyncTrainer:
         """True once the sampler's report is in; raises SamplerError if it failed or died without one."""
         if self._report is not None:
             return True
+        if self._failure is not None:
+            raise self._failure
         if not self._report_conn.poll():
             if self._process.exitcode is None:
                 return False
@@ -527,7 +536,8 @@ class AsyncTrainer:
             raise SamplerError(f"the sampler process closed its pipe without reporting "
                                f"(exit code {self._process.exitcode})") from None
         if kind == "error":
-            raise SamplerError(f"the sampler process failed:\n{payload}")
+            self._failure = SamplerError(f"the sampler process failed:\n{payload}")
+            raise self._failure
         self._report = payload
         return True
 
