@@ -153,9 +153,9 @@ print(inspect.getsource(AsyncTrainer._learn))
 # ### Experiment 1: the ratio and the lag, as fast as the simulator goes
 #
 # **Claim:** on Pendulum-v1 at $\kappa = 1$ with the sampler at most $L = 8$ steps ahead, a run of $N$ steps ends with
-# exactly $U_{\max}(N)$ updates, the synchronous Trainer's count, and no policy action was chosen by weights more than
-# $8$ updates old (the bound above, with `weight_sync_every = 1`). The rates are this machine's, at this moment, and
-# are printed, not asserted.
+# exactly $U_{\max}(N)$ updates, the synchronous Trainer's count, and no policy action's transition reached the buffer
+# more than $8$ updates after the weights that chose it (lag $\le 8$: the bound above, with `weight_sync_every = 1`).
+# The rates are this machine's, at this moment, and are printed, not asserted.
 
 # %%
 if QUICK:
@@ -262,8 +262,10 @@ plt.show()
 # Pendulum, the fused update on Hopper): each of the queue's steps moves exactly one transition into the learner's
 # buffer and does the updates the Trainer would have done by then, so an evaluation at step $n$ sees the same number of
 # transitions and updates as the synchronous run's at step $n$, and only the weights that chose the actions differ. With
-# no control period the simulator is far faster than the learner, so the sampler should sit at its cap, $L$ steps ahead,
-# with the lag near its bound $L + K - 1$; the lag each run measured (its metadata) is printed below. Three experiments
+# no control period the simulator is far faster than the learner, so the sampler should sit at its cap, $L$ steps ahead:
+# an action then waits $L$ updates before its transition is learned from, and was chosen by weights up to $K - 1$
+# updates older still, so its lag lies between $L$ and $L + K - 1$, about $L + (K - 1)/2$ on average (8 for $L = 8$,
+# $K = 1$; about 224 for $L = 200$, $K = 50$); the lag each run measured (its metadata) is printed below. Three experiments
 # of three seeds: Pendulum-v1 with $L = 8$, $K = 1$ (Experiment 1's bound) and with $L = 200$, $K = 50$ (a whole
 # 200-step episode ahead, weights every 50 updates: a bound of 249), 15k steps each, against chapter 4's Pendulum seeds
 # 0-2; and Hopper-v5 with $L = 200$, $K = 50$ for 100k steps, against chapter 6's `ch06-twin-q`, SAC by today's code
@@ -296,6 +298,9 @@ def lag_reading(label: str, lagged, synchronous) -> str:
         missing = [side for side, stats in (("asynchronous", lagged), ("synchronous", synchronous)) if stats is None]
         return (f"{label}: not run yet (no {' and no '.join(missing)} seed at this step), so nothing is claimed "
                 f"about what the lag costs.")
+    if lagged.n_seeds < 2 or synchronous.n_seeds < 2:  # as rank_comparison: one seed has no spread to order by
+        return (f"{label}: {lagged.n_seeds} asynchronous and {synchronous.n_seeds} synchronous seed(s) at this step, "
+                f"so the two loops are not compared yet.")
     p = rank_test_p(lagged.returns, synchronous.returns)
     text = (f"{label}: final return IQM {iqm_cell(lagged)} against the synchronous loop's {iqm_cell(synchronous)} "
             f"({lagged.n_seeds} and {synchronous.n_seeds} seeds), exact two-sided rank test p = {p:.2f}; the "
@@ -336,6 +341,8 @@ for name, sync_name in async_experiments.items():
     for m in synchronous_runs.get(env_id, {"meta": []})["meta"]:
         assert all(getattr(hyperparameters, k) == (tuple(v) if isinstance(v, list) else v)
                    for k, v in m["sac_config"].items())
+    for m in lagged_runs.get(env_id, {"meta": []})["meta"]:  # committed by the plan's definition, L and K included
+        assert AsyncSACConfig.from_dict(m.get("config") or m["sac_config"]) == hyperparameters
     recorded = [m["async"] for m in lagged_runs.get(env_id, {"meta": []})["meta"] if "async" in m]
     if recorded:
         print(f"measured policy lag (updates): mean {np.mean([r['policy_lag_mean'] for r in recorded]):.1f} over "
@@ -1057,33 +1064,83 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # ways, every stored reward relabelled (`ch07-relabel`) or the old rewards kept (`ch07-relabel-stale`, which
 # isolates what relabelling itself adds), against 30k steps on the new task from scratch (`ch07-relabel-restart`,
 # random phase included). A continuation is a run of its own (`start_from` in the plan): the queue loads its source's
-# checkpoint, relabels it, evaluates the old policy under the new reward (0 new steps), and trains on. All are
-# evaluated under the new reward, at equal *new* environment steps. The claim that could fail: relabel-and-continue
-# is ahead of starting over at 5k and at 30k new steps, and ahead of the stale continuation. The reading is generated
-# from the committed numbers, whichever way it goes (`benchmarks/relabel.py` runs a short version of the same
-# three arms outside the queue).
+# checkpoint (agent, optimisers, temperature, buffer and random generators), relabels the stored rewards or keeps them,
+# evaluates the old policy under the new reward (0 new steps), and trains on with the same SACConfig. The two
+# continuations of a seed thus start from one and the same state and differ only in the stored rewards. All arms are
+# evaluated under the new reward, at equal *new* environment steps: the robot time each spends on the new task; the
+# source's 50k steps, collected for the old task, are not counted. Equal steps are not equal updates: starting over
+# spends its first 5,000 steps (SACConfig's random phase) on uniform random actions without an update, so at 5k new
+# steps it is still the untrained actor (that comparison asks whether the reused data gives a usable policy early), and
+# at 30k it has done 25,000 updates to the continuations' 30,000. The claim that could fail: relabel-and-continue is
+# ahead of starting over at 5k and at 30k new steps, and ahead of the stale continuation, "ahead" meaning every seed
+# above every seed of the other arm, which is all that three seeds a side can show (exact rank test p = 0.10). The
+# reading is generated from the committed numbers, whichever way it goes (`benchmarks/relabel.py` runs a short version
+# of the same three arms outside the queue).
 
 # %%
+def reuse_claim(at: int, stats: dict) -> str:
+    """The section's claim at ``at`` new steps, read from the seeds whichever way it goes: relabel and continue
+    ahead of each other arm, every seed above every seed of it."""
+    ours, others = stats["relabel and continue"], {k: v for k, v in stats.items() if k != "relabel and continue"}
+    if any(v is None or v.n_seeds < 2 for v in stats.values()):
+        return f"The claim at {at:,} new steps is not tested yet: some arm has fewer than two seeds there."
+    ahead = [k for k, v in others.items() if ours.worst > v.best]
+    behind = [k for k, v in others.items() if ours.best < v.worst]
+    if len(ahead) == len(others):
+        return (f"The claim at {at:,} new steps held in these seeds: each relabelled seed ended above every seed of "
+                f"{' and of '.join(others)}, the strongest ordering these seeds can give, though not a significant "
+                f"one (the p-values above).")
+    if behind:
+        return (f"The claim at {at:,} new steps failed: every seed of {' and of '.join(behind)} ended above every "
+                f"relabelled seed.")
+    return (f"The claim at {at:,} new steps is not shown: the relabelled seeds overlap with those of "
+            f"{' and of '.join(k for k in others if k not in ahead)}"
+            + (f" (they are all above {' and '.join(ahead)})" if ahead else "") + ", so these seeds do not order them.")
+
+
 reuse_names = ("ch07-relabel-source", "ch07-relabel", "ch07-relabel-stale", "ch07-relabel-restart")
 for name in reuse_names:
     print(experiment_state(plan, name).note())
 SPEED1 = "softac/Hopper-speed1-v0"
-source_steps = plan.items_of("ch07-relabel-source")[0].steps
+source_steps = plan.items_of("ch07-relabel")[0].run.start_steps  # where both continuations begin: the source's end
+new_steps = plan.items_of("ch07-relabel-restart")[0].steps
+for name in ("ch07-relabel", "ch07-relabel-stale"):  # each continuation trains as many new steps as starting over
+    assert plan.items_of(name)[0].run.start_steps == source_steps == plan.items_of("ch07-relabel-source")[0].steps
+    assert plan.items_of(name)[0].steps - source_steps == new_steps
 reuse_arms = {"relabel and continue": ("ch07-relabel", source_steps), "continue, stale rewards": (
     "ch07-relabel-stale", source_steps), "start over": ("ch07-relabel-restart", 0)}  # label: (experiment, offset)
 reuse_results = {label: plan.results(name) for label, (name, _) in reuse_arms.items()}
-new_steps = plan.items_of("ch07-relabel-restart")[0].steps
+restart_config = SACConfig.from_dict(plan.experiments["ch07-relabel-restart"].get("config", {}))
+restart_s0 = max(restart_config.random_steps, restart_config.batch_size - 1)  # the Trainer's steps before an update
+
+# at 0 new steps both continuations evaluate the same policy (the source's) with the same seeds: equal rows, or they
+# did not start from the same checkpoint
+continued = [reuse_results[label][SPEED1] for label in ("relabel and continue", "continue, stale rewards")
+             if SPEED1 in reuse_results[label]]
+if len(continued) == 2 and all(source_steps in run_["steps"] for run_ in continued):
+    at_start = [dict(zip(run_["seeds"], run_["returns"][:, list(run_["steps"]).index(source_steps)]))
+                for run_ in continued]
+    both = sorted(seed for seed in set(at_start[0]) & set(at_start[1])
+                  if np.isfinite([arm[seed] for arm in at_start]).all())
+    same = all(at_start[0][seed] == at_start[1][seed] for seed in both)
+    print(f"at 0 new steps (the source's policy under the new reward), seeds {both}: relabelled arm "
+          f"{', '.join(f'{at_start[0][seed]:,.1f}' for seed in both)}, stale arm "
+          f"{', '.join(f'{at_start[1][seed]:,.1f}' for seed in both)}: "
+          + ("equal, as one checkpoint and one evaluation must give" if same else
+             "NOT equal: the two arms did not start from the same state, and their comparison mixes that in"))
 reuse_stats = {}
 for at in (5_000, new_steps):
     variants = {label: (reuse_results[label], SPEED1, offset + at) for label, (_, offset) in reuse_arms.items()}
     print(f"\nafter {at:,} new environment steps on {SPEED1} (a continuation's step count includes its source's "
-          f"{source_steps:,}):")
+          f"{source_steps:,}); updates on the new task by then: {at:,} for a continuation, "
+          f"{max(0, at - restart_s0):,} for starting over")
     print(variant_table(variants))
     reuse_stats[at] = {label: statistics_at(results[env_id], step) if env_id in results else None
                        for label, (results, env_id, step) in variants.items()}
     for other in ("start over", "continue, stale rewards"):
         print(rank_comparison("relabel and continue", reuse_stats[at]["relabel and continue"], other,
                               reuse_stats[at][other]))
+    print(reuse_claim(at, reuse_stats[at]))
 
 fig, ax = plt.subplots(figsize=(7, 3.6))
 drawn = []
@@ -1103,7 +1160,8 @@ if drawn:
 plt.tight_layout()
 plt.show()
 print("plotted:", drawn)
-#
+
+# %% [markdown]
 # ## 6. Robustness without more learning
 #
 # The Minitaur walked over terrain it had never seen. `softac.robot.perturb` puts Ant-v5, eight actuators like the
