@@ -99,6 +99,30 @@ def test_a_continuation_starts_from_its_sources_checkpoint_with_rewards_relabell
     assert int(state["buffer"]["added"]) == 500 and state["step_count"] == 500
 
 
+def test_two_continuations_of_one_source_start_alike_and_part_by_their_stored_rewards(tmp_path):
+    """Chapter 7's relabelled and stale arms of a seed: the same first row (one policy, one evaluation), then
+    different ones: the stored rewards are all that differs between them."""
+    plan = runs.load_plan(write_plan(tmp_path, extra=textwrap.dedent("""
+        [[experiment]]
+        name = "stale"
+        chapter = 7
+        results = "stale"
+        envs = ["softac/Pendulum-torque0.1-v0"]
+        seeds = [0]
+        steps = 500
+        start_from = "old"
+        relabel = false
+        """)), tmp_path / "results")
+    root = tmp_path / "runs"
+    train(plan, "old/Pendulum-v1_seed0", 300, root)
+    rows = {}
+    for key in ("new/softac/Pendulum-torque0.1-v0_seed0", "stale/softac/Pendulum-torque0.1-v0_seed0"):
+        train(plan, key, 500, root)
+        rows[key] = [row["return_mean"] for row in csv.DictReader((plan.results_root / f"{key}.csv").open())]
+    relabelled, stale = rows.values()
+    assert relabelled[0] == stale[0] and relabelled[1:] != stale[1:]
+
+
 def test_the_queues_continuation_is_continue_with_reward_bit_for_bit(tmp_path):
     plan = runs.load_plan(write_plan(tmp_path), tmp_path / "results")
     root = tmp_path / "runs"
