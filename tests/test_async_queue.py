@@ -152,9 +152,11 @@ def test_the_lag_stays_within_its_bound_and_the_sampler_within_its_lead(ratio, l
     L + K - 1 = 7 at kappa = 1, ceil(2.5) + 2 = 5 at kappa = 0.5. With K = 3 some action is stale (the weights of
     update 0 act while update 1 is done), so a lag of 0 everywhere would mean the lag was not measured."""
     steps, s0 = 150, 50
-    trainer = AsyncRunTrainer("Pendulum-v1", 0, AsyncSACConfig(**TINY, update_ratio=ratio, max_lead=lead,
-                                                                weight_sync_every=sync_every), steps,
-                              start_method="forkserver")
+    # a learner slower than the sampler (256-unit layers: milliseconds an update), so that the sampler waits at its
+    # cap and a cap one step too loose shows
+    config = AsyncSACConfig(**{**TINY, "hidden": (256, 256)}, update_ratio=ratio, max_lead=lead,
+                            weight_sync_every=sync_every)
+    trainer = AsyncRunTrainer("Pendulum-v1", 0, config, steps, start_method="forkserver")
     try:
         for k in range(1, steps + 1):
             trainer.step()
