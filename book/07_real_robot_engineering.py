@@ -59,7 +59,7 @@
 # | smooth exploration | OU and pink noise inside the reparameterisation; a low-pass action filter | `softac.robot.noise`, `softac.robot.wrappers` | jitter and high-frequency share, live; returns over 3 seeds from the queue |
 # | fast inference | a weights-only file and a numpy forward pass | `softac.robot.deploy` | equality with the agent; batch-1 latency, live |
 # | history against latency | an action delay and an observation-action history | `softac.robot.wrappers` | the non-Markov effect, live; delayed Hopper with and without history, from the queue |
-# | reusing data after the reward changes | relabelling the replay buffer | `softac.robot.relabel` | relabelled rewards equal the new reward's, live |
+# | reusing data after the reward changes | relabelling the replay buffer | `softac.robot.relabel`, the queue's `start_from` | relabelled rewards equal the new reward's, live; relabel-and-continue against a stale continuation and a fresh start at equal new steps, 3 seeds from the queue |
 # | robustness without more learning | pushes, friction, mass, rough terrain on Ant-v5 | `softac.robot.perturb` | chapter 5's SAC Ant under each, live; SAC against TD3 from the queue |
 
 # %%
@@ -728,7 +728,8 @@ def plot_variants(ax, variants: dict, title: str) -> list[str]:
     if len(drawn) < len(variants):
         ax.text(0.5, 0.05, "not run yet: " + ", ".join(v for v in variants if v not in drawn), ha="center",
                 fontsize=7, transform=ax.transAxes)
-    ax.legend(fontsize=7)
+    if drawn:
+        ax.legend(fontsize=7)
     return drawn
 
 
@@ -1079,9 +1080,9 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 
 # %%
 def reuse_claim(at: int, stats: dict) -> str:
-    """The section's claim at ``at`` new steps, read from the seeds whichever way it goes: relabel and continue
-    ahead of each other arm, every seed above every seed of it."""
-    ours, others = stats["relabel and continue"], {k: v for k, v in stats.items() if k != "relabel and continue"}
+    """The section's claim at ``at`` new steps, read from the seeds whichever way it goes: the relabelled
+    continuation ahead of each other arm, every seed above every seed of it."""
+    ours, others = stats["relabelled continuation"], {k: v for k, v in stats.items() if k != "relabelled continuation"}
     if any(v is None or v.n_seeds < 2 for v in stats.values()):
         return f"The claim at {at:,} new steps is not tested yet: some arm has fewer than two seeds there."
     ahead = [k for k, v in others.items() if ours.worst > v.best]
@@ -1107,15 +1108,15 @@ new_steps = plan.items_of("ch07-relabel-restart")[0].steps
 for name in ("ch07-relabel", "ch07-relabel-stale"):  # each continuation trains as many new steps as starting over
     assert plan.items_of(name)[0].run.start_steps == source_steps == plan.items_of("ch07-relabel-source")[0].steps
     assert plan.items_of(name)[0].steps - source_steps == new_steps
-reuse_arms = {"relabel and continue": ("ch07-relabel", source_steps), "continue, stale rewards": (
-    "ch07-relabel-stale", source_steps), "start over": ("ch07-relabel-restart", 0)}  # label: (experiment, offset)
+reuse_arms = {"relabelled continuation": ("ch07-relabel", source_steps), "stale continuation": (
+    "ch07-relabel-stale", source_steps), "fresh start": ("ch07-relabel-restart", 0)}  # label: (experiment, offset)
 reuse_results = {label: plan.results(name) for label, (name, _) in reuse_arms.items()}
 restart_config = SACConfig.from_dict(plan.experiments["ch07-relabel-restart"].get("config", {}))
 restart_s0 = max(restart_config.random_steps, restart_config.batch_size - 1)  # the Trainer's steps before an update
 
 # at 0 new steps both continuations evaluate the same policy (the source's) with the same seeds: equal rows, or they
 # did not start from the same checkpoint
-continued = [reuse_results[label][SPEED1] for label in ("relabel and continue", "continue, stale rewards")
+continued = [reuse_results[label][SPEED1] for label in ("relabelled continuation", "stale continuation")
              if SPEED1 in reuse_results[label]]
 if len(continued) == 2 and all(source_steps in run_["steps"] for run_ in continued):
     at_start = [dict(zip(run_["seeds"], run_["returns"][:, list(run_["steps"]).index(source_steps)]))
@@ -1137,8 +1138,8 @@ for at in (5_000, new_steps):
     print(variant_table(variants))
     reuse_stats[at] = {label: statistics_at(results[env_id], step) if env_id in results else None
                        for label, (results, env_id, step) in variants.items()}
-    for other in ("start over", "continue, stale rewards"):
-        print(rank_comparison("relabel and continue", reuse_stats[at]["relabel and continue"], other,
+    for other in ("fresh start", "stale continuation"):
+        print(rank_comparison("relabelled continuation", reuse_stats[at]["relabelled continuation"], other,
                               reuse_stats[at][other]))
     print(reuse_claim(at, reuse_stats[at]))
 

@@ -891,7 +891,8 @@ def run_progress(run: Run, results_root: Path = DEFAULT_RESULTS, root: Path | No
     done = int(source.get("steps_done", 0))
     wall = float(source.get("wall_time_s") or 0.0)
     cpu = float(source.get("cpu_time_s") or wall)  # runs from before the queue: 1 thread, wall time
-    rate = source.get("learning_steps_per_cpu_s") or (done / cpu if cpu and done > 10_000 else None)
+    own = done - run.start_steps if run.start_from and done else done  # a continuation's steps, not its source's
+    rate = source.get("learning_steps_per_cpu_s") or (own / cpu if cpu and own > 10_000 else None)
     return {"steps_done": done, "wall_time_s": wall, "cpu_time_s": cpu, "steps_per_s": rate,
             "last_return": last, "checkpoint": local is not None, "returns": returns}  # returns: (step, mean)
 

@@ -10,7 +10,6 @@ pytest rewrite this module's asserts, so that a failure here shows its values as
 import contextlib
 import io
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 from softac import grading, runs
@@ -58,11 +57,9 @@ def assert_fails_its_checker_and_only_its_own(results: dict, exercise: str, wron
 
 # ---------------------------------------------------------------------------------------------- made-up results
 def config_entry(config) -> dict:
-    """A run's config as its metadata holds it: under "sac_config" for SAC's, else under "config"."""
-    from softac.sac import SACConfig  # here, not above: the checkers' tests need no torch
-
-    key = "sac_config" if isinstance(config, SACConfig) else "config"
-    return {key: json.loads(json.dumps(asdict(config)))}
+    """A run's config as the queue's metadata holds it (``softac.runs._config_meta``): under "sac_config" for
+    SACConfig itself, else under "config" with "config_class" (a baseline's, or chapter 7's AsyncSACConfig)."""
+    return json.loads(json.dumps(runs._config_meta(config)))
 
 
 def publish_made_up_run(plan: runs.Plan, experiment: str, seed: int, steps_done: int, rows: list[dict],

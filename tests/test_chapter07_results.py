@@ -2,6 +2,7 @@
 the within-seed-noise sentence and the history verdict generated from the numbers (each outcome, and none), and the
 chapter's code cells run (quick mode) with softac.runs.DEFAULT_RESULTS pointed at a temporary folder that holds
 chapter 5's committed Hopper and Ant results and made-up chapter 7 runs."""
+import json
 import shutil
 from pathlib import Path
 
@@ -170,11 +171,11 @@ def test_the_chapter_reads_the_data_reuse_arms_at_equal_new_steps(monkeypatch, p
     assert "ch07-relabel: complete" in text and "ch07-relabel-restart: partly run" in text
     for at in ("5,000", "30,000"):
         assert f"after {at} new environment steps on softac/Hopper-speed1-v0" in text
-    assert text.count("Every relabel and continue seed ended above every continue, stale rewards seed") == 2
-    assert text.count("Every relabel and continue seed ended above every start over seed") == 2
-    assert "plotted: ['relabel and continue', 'continue, stale rewards', 'start over']" in text
+    assert text.count("Every relabelled continuation seed ended above every stale continuation seed") == 2
+    assert text.count("Every relabelled continuation seed ended above every fresh start seed") == 2
+    assert "plotted: ['relabelled continuation', 'stale continuation', 'fresh start']" in text
     table = text[text.index("after 30,000 new"):]
-    line = next(line for line in table.splitlines() if line.startswith("relabel and continue"))
+    line = next(line for line in table.splitlines() if line.startswith("relabelled continuation"))
     assert "80,000" in line and "850" in line and "800 to 900" in line  # read at the source's 50k + 30k new
 
 
@@ -182,5 +183,29 @@ def test_the_chapter_without_the_data_reuse_runs_compares_nothing(monkeypatch, p
     text = run_chapter(CHAPTER, monkeypatch, _results_with_chapter5(plan))
     for name in ("ch07-relabel-source", "ch07-relabel", "ch07-relabel-stale", "ch07-relabel-restart"):
         assert f"{name}: not run yet" in text
-    assert text.count("relabel and continue and start over have no seed at this step yet") == 2
-    assert "Every relabel and continue seed" not in text and "plotted: []" in text
+    assert text.count("relabelled continuation and fresh start have no seed at this step yet") == 2
+    assert "Every relabelled continuation seed" not in text and "plotted: []" in text
+
+
+def test_the_chapter_reads_the_asynchronous_runs_against_the_synchronous_seeds_they_share(monkeypatch, plan):
+    for seed, value in enumerate([-150.0, -140.0, -160.0, -300.0, -310.0]):  # seeds 3 and 4 are not compared
+        _publish_flat(plan, "ch04-pendulum-15k", seed, 2500, 15_000, value)
+        path = plan.results_root / "pendulum" / f"Pendulum-v1_seed{seed}.json"  # SAC.update, as the committed runs
+        meta = json.loads(path.read_text())
+        meta["sac_config"]["fused_update"] = False
+        path.write_text(json.dumps(meta))
+    for seed, value in enumerate([-145.0, -155.0, -150.0]):  # inside the synchronous seeds' range: overlap
+        _publish_flat(plan, "ch07-async-pendulum-lead8", seed, 2500, 15_000, value)
+    for seed, value in enumerate([-400.0, -420.0, -410.0]):  # every seed below every synchronous one
+        _publish_flat(plan, "ch07-async-pendulum-lead200", seed, 2500, 15_000, value)
+    text = run_chapter(CHAPTER, monkeypatch, _results_with_chapter5(plan))
+    lines = text.splitlines()
+    synchronous = [line for line in lines if line.startswith("synchronous (ch04-pendulum-15k, seeds [0, 1, 2])")]
+    assert len(synchronous) == 2 and all(" 3 " in line and "-150" in line for line in synchronous)  # seeds 0-2 only
+    lead8 = next(line for line in lines if line.startswith("Pendulum-v1, L = 8, K = 1:"))
+    assert "The seeds overlap: they do not tell the two loops apart" in lead8 and "inside" in lead8
+    lead200 = next(line for line in lines if line.startswith("Pendulum-v1, L = 200, K = 50:"))
+    assert "Every asynchronous seed ended below every synchronous one" in lead200 and "p = 0.10" in lead200
+    assert "outside the synchronous seeds' range (-160 to -140)" in lead200
+    hopper = next(line for line in lines if line.startswith("Hopper-v5, L = 200, K = 50:"))
+    assert "not run yet" in hopper and "Every asynchronous seed" not in hopper
