@@ -584,6 +584,10 @@ class RunSkipped(Exception):
 
 
 UNMEASURED_STEPS_PER_S = 20.0
+# the status table's guess for an algorithm that has no run measured yet, where another algorithm's rate would be far
+# off: PPO updates once per 2,048-step rollout, ~2,000 steps per CPU-second on Hopper-v5 at one thread (measured once,
+# session 5, loaded AMD EPYC), against SAC's ~100
+ASSUMED_STEPS_PER_CPU_S = {"ppo": 2000.0}
 
 
 def _check_time_to_finish(run: Run, target: int, stop: "Stop", results_root: Path):
@@ -942,7 +946,8 @@ def status_table(plan: Plan, root: Path | None = None) -> str:
         same_env = [r for (algo, env), values in rates.items() if env == item.run.env_id for r in values]
         rate = p["steps_per_s"] or (np.median(rates[item.run.algo, item.run.env_id])
                                     if (item.run.algo, item.run.env_id) in rates else None)
-        guess = rate is None and every_rate
+        guess = rate is None and (every_rate or item.run.algo in ASSUMED_STEPS_PER_CPU_S)
+        rate = rate or ASSUMED_STEPS_PER_CPU_S.get(item.run.algo)
         rate = rate or (np.median(same_env) if same_env else None)
         rate = rate or (np.median(every_rate) if every_rate else None)
         spent = p["cpu_time_s"] * done / p["steps_done"] / 3600 if p["steps_done"] else 0.0

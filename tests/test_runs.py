@@ -712,3 +712,15 @@ def test_a_deterministic_policy_learners_exported_actor_acts_as_its_agent_did(tm
     for name, tensor in policy.actor.state_dict().items():  # the trained actor's weights, exactly
         assert torch.equal(tensor, agent_state["trainer"]["agent"]["actor"][name])
     assert policy.act(obs, deterministic=True).shape == (5, 1)
+
+
+def test_status_prices_an_unmeasured_ppo_run_at_its_assumed_rate_marked_as_a_guess(tmp_path):
+    extra = ('\n[[experiment]]\nname = "ppo"\nchapter = 6\nresults = "p"\nalgo = "ppo"\nenvs = ["Pendulum-v1"]\n'
+             'seeds = [0]\nsteps = 2_000_000\n')
+    plan = runs.load_plan(write_plan(tmp_path, extra=extra), tmp_path / "results")
+    status = runs.status_table(plan, tmp_path / "runs")
+    line = next(line for line in status.splitlines() if line.startswith("ppo "))
+    hours = 2_000_000 / runs.ASSUMED_STEPS_PER_CPU_S["ppo"] / 3600  # 0.28, not SAC's ~5.6 at its ~100 steps/s
+    assert line.split()[-1] == f"~{hours:.2f}"
+    assert f"chapter 6: 0 of 1 runs finished, 0.0 core-hours spent, about {hours:.1f} core-hours left" in status
+    assert "chapter 4: 0 of 1 runs finished, 0.0 core-hours spent, core-hours left unknown" in status  # SAC: no guess
