@@ -601,9 +601,20 @@ def _check_time_to_finish(run: Run, target: int, stop: "Stop", results_root: Pat
     # estimate errs towards not starting). A stopped run's whole-run rate would count the fast random phase.
     rates = [m["env_steps_per_s"] for m in metas if m.get("finished") and m.get("env_steps_per_s")] or [
         m["learning_steps_per_s"] for m in metas if m.get("learning_steps_per_s")]
-    # nothing measured yet: assume a rate slower than any measured here (sb3-sac learned at 40-70 steps/s on one
-    # thread), so that a first 100k run is not started 30 minutes before the deadline and thrown away at it
-    rate, how = (float(np.median(rates)), "the measured") if rates else (UNMEASURED_STEPS_PER_S, "an assumed")
+    # nothing measured on this robot: the same learner's finished runs on another robot of the folder, less 25% (the
+    # update's cost, which dominates, is the robot's only through its sizes); else assume a rate slower than any
+    # measured here (sb3-sac learned at 40-70 steps/s on one thread), so that a first 100k run is not started 30
+    # minutes before the deadline and thrown away at it
+    others = [m["env_steps_per_s"] for m in (json.loads(path.read_text()) for path in
+                                             (results_root / run.results).glob("*_seed*.json"))
+              if m.get("algo") == run.algo and m.get("finished") and m.get("env_steps_per_s")]
+    if rates:
+        rate, how = float(np.median(rates)), "the measured"
+    elif others:
+        rate = 0.75 * float(np.median(others))
+        how = f"another robot's measured {float(np.median(others)):.0f} less 25%,"
+    else:
+        rate, how = UNMEASURED_STEPS_PER_S, "an assumed"
     needed, left = target / rate, stop.deadline - time.time()
     if needed > left:
         raise RunSkipped(f"not started: a {run.algo} run cannot resume, and {target:,} steps at {how} "

@@ -114,10 +114,19 @@ def test_a_restarting_run_is_skipped_when_the_deadline_would_cut_it_short(tmp_pa
     with pytest.raises(runs.RunSkipped, match=r"100,000 steps at an assumed 20 steps/s take about 1.39 h"):
         runs.work_on(plan.runs["tiny_sb3/Pendulum-v1_seed0"], 100_000, runs.Stop(time.time() + 3600),
                      plan.results_root, tmp_path / "runs")
+    # measured only on another robot of the folder: that rate less 25% (a softac run's rate there does not count)
+    (tmp_path / "results" / "tiny_sb3").mkdir(parents=True)
+    other = {"algo": "sb3-sac", "env_id": "HalfCheetah-v5", "seed": 0, "finished": True, "env_steps_per_s": 60.0}
+    (tmp_path / "results" / "tiny_sb3" / "HalfCheetah-v5_seed0.json").write_text(json.dumps(other))
+    (tmp_path / "results" / "tiny_sb3" / "Hopper-v5_seed0.json").write_text(json.dumps(other | {"algo": "sac",
+                                                                                               "env_steps_per_s": 9.0}))
+    with pytest.raises(runs.RunSkipped, match=r"100,000 steps at another robot's measured 60 less 25%, 45 steps/s "
+                                              r"take about 0.62 h"):
+        runs.work_on(plan.runs["tiny_sb3/Pendulum-v1_seed0"], 100_000, runs.Stop(time.time() + 600),
+                     plan.results_root, tmp_path / "runs")
     # a stopped run's whole-run rate (fast random phase included) is not used; its learning-phase rate is
     stopped = {"algo": "sb3-sac", "env_id": "Pendulum-v1", "seed": 1, "steps_done": 8000, "finished": False,
                "env_steps_per_s": 400.0, "learning_steps_per_s": 40.0}
-    (tmp_path / "results" / "tiny_sb3").mkdir(parents=True)
     (tmp_path / "results" / "tiny_sb3" / "Pendulum-v1_seed1.json").write_text(json.dumps(stopped))
     with pytest.raises(runs.RunSkipped, match=r"100,000 steps at the measured 40 steps/s take about 0.69 h"):
         runs.work_on(plan.runs["tiny_sb3/Pendulum-v1_seed0"], 100_000, runs.Stop(time.time() + 600),
