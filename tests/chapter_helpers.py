@@ -109,3 +109,15 @@ def run_chapter(chapter: Path, monkeypatch, results_root: Path) -> str:
 
     pyplot.close("all")  # the chapter's figures, not kept from one run of it to the next
     return out.getvalue()
+
+
+class StopAfter(runs.Stop):
+    """Stops work_on after exactly ``steps`` environment steps (it asks once before each step)."""
+
+    def __init__(self, steps: int):
+        super().__init__()
+        self.asked, self.steps = 0, steps
+
+    def __call__(self) -> bool:
+        self.asked += 1
+        return self.asked > self.steps

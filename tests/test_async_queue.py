@@ -11,7 +11,6 @@ import textwrap
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 import pytest
 import torch
 
@@ -20,6 +19,8 @@ from softac.robot.async_sampling import (AsyncRunTrainer, AsyncSACConfig, AsyncT
                                          allowed_updates)
 from softac.sac import SAC, SACConfig
 from softac.train import Trainer
+
+from chapter_helpers import StopAfter
 
 TINY = dict(hidden=(16, 16), batch_size=32, random_steps=50, fused_update=False)  # s0 = max(50, 31) = 50
 TINY_TOML = "hidden = [16, 16], batch_size = 32, random_steps = 50, fused_update = false"
@@ -80,18 +81,6 @@ def work_on_recording(run, target, stop, results, root, built: list, report=None
         return runs.work_on(run, target, stop, results, root, report)
     finally:
         runs.ALGORITHMS["sac-async"] = original
-
-
-class StopAfter(runs.Stop):
-    """Stops work_on after exactly ``steps`` environment steps (it asks once before each step)."""
-
-    def __init__(self, steps: int):
-        super().__init__()
-        self.asked, self.steps = 0, steps
-
-    def __call__(self) -> bool:
-        self.asked += 1
-        return self.asked > self.steps
 
 
 def rows_without_time(path: Path) -> list[dict]:

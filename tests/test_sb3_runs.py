@@ -12,6 +12,8 @@ import torch
 from softac import runs
 from softac.sac import SACConfig
 
+from chapter_helpers import StopAfter
+
 TINY = "{ hidden = [16, 16], random_steps = 100, batch_size = 32, buffer_size = 1000 }"
 needs_sb3 = pytest.mark.skipif(
     importlib.util.find_spec("stable_baselines3") is None,
@@ -39,18 +41,6 @@ def write_plan(folder, steps=400, seeds=(0,)):
 
 def rows_without_time(path):
     return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in csv.DictReader(path.open())]
-
-
-class StopAfter(runs.Stop):
-    """Stops a worker after exactly ``steps`` environment steps (work_on asks once before each step)."""
-
-    def __init__(self, steps: int):
-        super().__init__()
-        self.asked, self.steps = 0, steps
-
-    def __call__(self) -> bool:
-        self.asked += 1
-        return self.asked > self.steps
 
 
 @needs_sb3
