@@ -37,9 +37,12 @@ from softac.sac import SAC
 _relu_backward = torch.ops.aten.threshold_backward.grad_input  # (grad, relu output, 0): grad where h > 0, else 0
 
 
-def _adam_step(optimizer: torch.optim.Adam, params: list[torch.Tensor], grads: list[torch.Tensor]):
+def _adam_step(optimizer: torch.optim.Adam, params: list[torch.Tensor], grads: list[torch.Tensor], slices: int = 0):
     """One Adam step of ``optimizer`` on explicit gradients, in one fused kernel call: what
-    ``Optimizer.step()`` does with ``fused=True`` (its lazy state initialisation included), without its Python."""
+    ``Optimizer.step()`` does with ``fused=True`` (its lazy state initialisation included), without its Python.
+    ``slices`` = S > 0 (softac.multiseed): every tensor is S stacked learners' along dim 0, and the kernel gets each
+    learner's slice as a tensor of its own, so that each learner's entries are rounded as a single learner's are
+    (the kernel's vector body and scalar tail would otherwise split a stacked (S, 12) bias elsewhere)."""
     (group,) = optimizer.param_groups
     if group["amsgrad"] or group["decoupled_weight_decay"]:
         raise NotImplementedError("the fused update implements plain Adam (no amsgrad, no AdamW)")
@@ -53,11 +56,16 @@ def _adam_step(optimizer: torch.optim.Adam, params: list[torch.Tensor], grads: l
         states.append(state)
     steps = [s["step"] for s in states]
     torch._foreach_add_(steps, 1)
+    exp_avgs, exp_avg_sqs = [s["exp_avg"] for s in states], [s["exp_avg_sq"] for s in states]
+    if slices:
+        params, grads, exp_avgs, exp_avg_sqs = ([t[i] for t in tensors for i in range(slices)]
+                                                for tensors in (params, grads, exp_avgs, exp_avg_sqs))
+        steps = [step for step in steps for _ in range(slices)]  # one shared count, read by each slice
     beta1, beta2 = group["betas"]
     lr = group["lr"]
     if not torch.is_tensor(lr) or lr.device.type == "cpu":  # as Adam does: a tensor lr stays a tensor on cuda only
         lr = float(lr)
-    torch._fused_adam_(params, grads, [s["exp_avg"] for s in states], [s["exp_avg_sq"] for s in states], [], steps,
+    torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps,
                        amsgrad=False, lr=lr, beta1=float(beta1), beta2=float(beta2),
                        weight_decay=group["weight_decay"], eps=group["eps"],
                        maximize=group["maximize"], grad_scale=None, found_inf=None)
@@ -99,6 +107,7 @@ class FusedUpdate:
         self.critic_h = [torch.empty(E, B, w, **kw) for w in widths]  # the critic step's activations
         self.sampled_h = [torch.empty(E, B, w, **kw) for w in widths]  # the target's, then the policy loss's
         self.critic_dh = [torch.empty(E, B, w, **kw) for w in widths[:-1]]
+        self.head_products = torch.empty(E, B, widths[-2], **kw)  # h * w of the scalar head, before its sum
         self.actor_dh = [torch.empty(B, m.out_features, **kw) for m in self.actor_layers[:-1]]
         self.dq_pi = torch.empty(E, B, **kw)  # dJ_pi/dQ (E, B)
         self.actor_dout = torch.empty(B, 2 * A, **kw)
@@ -129,8 +138,10 @@ class FusedUpdate:
             h = out
         # the scalar head q = b + h @ w as a multiply and a sum: a (E, B, H) @ (E, H, 1) bmm took ~90 us on the 2-core
         # AMD EPYC, the multiply and sum ~25 us (a one-off microbenchmark, not recorded); the same for its two products in _critic_backward
+        # (into a kept buffer, as every activation here: no (E, B, H) allocation per call)
         head, q = layers[-1], hs[-1]
-        torch.sum(h * head.weight.view(self.E, 1, -1), dim=-1, keepdim=True, out=q)
+        products = torch.mul(h, head.weight.view(self.E, 1, -1), out=self.head_products)
+        torch.sum(products, dim=-1, keepdim=True, out=q)
         return q.add_(head.bias).squeeze(-1)
 
     # ------------------------------------------------------------------------------------- backward passes
@@ -145,7 +156,8 @@ class FusedUpdate:
             h_in = hs[k - 1] if k > 0 else x.expand(E, -1, -1)
             if param_grads is not None:
                 if k == last:  # the scalar head: dw = h_in^T dq, a weighted sum of rows
-                    torch.sum(h_in * dout, dim=1, keepdim=True, out=param_grads[2 * k].view(E, 1, -1))
+                    products = torch.mul(h_in, dout, out=self.head_products)
+                    torch.sum(products, dim=1, keepdim=True, out=param_grads[2 * k].view(E, 1, -1))
                 else:
                     torch.bmm(h_in.transpose(1, 2), dout, out=param_grads[2 * k])
                 torch.sum(dout, dim=1, keepdim=True, out=param_grads[2 * k + 1])

@@ -30,7 +30,11 @@ draws, from generators of the same kind, in the same order, without changing the
     on another device from ``generators[i]``, as SAC.act's randn there;
   * its random warm-up actions and its environment from its own environment's generators, seeded as Trainer seeds
     them.
-Only the arithmetic differs (batched products instead of single ones), by float rounding at most; tests pin it.
+Only the arithmetic differs (batched products instead of single ones), and on the CPU at one thread not in a bit:
+learner i's run is the single Trainer's exactly, at SACConfig's full sizes too (tests/test_runs_pack.py), because
+every elementwise kernel that a stacked tensor would split into a vector body and a tail at other entries than
+a single learner's tensor (Adam, Polyak) is handed each learner's slice as a tensor of its own. So the run queue
+can pack runs into one process (``softac runs work --pack S``) without changing any of them.
 On a GPU with ``cuda_graph=True`` the whole update (the replay gather and the five steps) replays as one CUDA graph,
 and the act as another; their draws are made outside the graphs into static buffers (randint's bound, the buffer's
 size, changes every step and would be baked into a captured kernel), from one generator of the trainer's for all
@@ -399,6 +403,7 @@ class MultiSeedUpdate:
         self.critic_h = [torch.empty(S * E, B, w, **kw) for w in widths]
         self.sampled_h = [torch.empty(S * E, B, w, **kw) for w in widths]
         self.critic_dh = [torch.empty(S * E, B, w, **kw) for w in widths[:-1]]
+        self.head_products = torch.empty(S * E, B, widths[-2], **kw)  # fused's scalar-head products, all members
         self.actor_dh = [torch.empty(S, B, layer.weight.shape[1], **kw) for layer in agent.actor_layers[:-1]]
         self.dq_pi = torch.empty(S, E, B, **kw)
         self.actor_dout = torch.empty(S, B, 2 * A, **kw)
@@ -496,7 +501,7 @@ class MultiSeedUpdate:
         q_mean = q.mean(dim=(1, 2))
         self._critic_backward(self.critic_members, x, self.critic_h, (td_error / B).view(self.E, B),
                               self.critic_member_grads)
-        _adam_step(agent.critic_optimizer, agent.critic_params, self.critic_grads)
+        _adam_step(agent.critic_optimizer, agent.critic_params, self.critic_grads, slices=self.S)
         self._done("2. critic step")
 
         # 3. actor step  (eq. policy-loss): J_pi = mean_b (alpha log pi_b - min_j Q_j(s_b, a_b)), with the new critics
@@ -523,18 +528,19 @@ class MultiSeedUpdate:
         raw_s = raw_log_std[:, B:]  # the clamp passes the gradient inside [LOG_STD_MIN, LOG_STD_MAX] only
         d_log_std.masked_fill_((raw_s < LOG_STD_MIN) | (raw_s > LOG_STD_MAX), 0.0)
         self._actor_backward(self.actor_dout)
-        _adam_step(agent.actor_optimizer, agent.actor_params, self.actor_grads)
+        _adam_step(agent.actor_optimizer, agent.actor_params, self.actor_grads, slices=self.S)
         self._done("3. actor step")
 
         # 4. temperature step  (eq. log-temperature-loss): dJ/dlog_alpha_i = -mean_b (log pi_ib + H-bar), per learner
         entropy_gap = log_pi_s + agent.target_entropy
         temperature_loss = -(agent.log_alpha.unsqueeze(1) * entropy_gap).mean(dim=1)
         if agent.config.learn_temperature:
-            _adam_step(agent.alpha_optimizer, [agent.log_alpha], [-entropy_gap.mean(dim=1)])
+            _adam_step(agent.alpha_optimizer, [agent.log_alpha], [-entropy_gap.mean(dim=1)], slices=self.S)
         self._done("4. temperature step")
 
         # 5. Polyak averaging of the target critics  (eq. polyak): target <- target + tau (online - target)
-        torch._foreach_lerp_(agent.target_params, agent.critic_params, tau)
+        torch._foreach_lerp_(*([t[i] for t in tensors for i in range(self.S)]  # learner by learner, as Adam
+                               for tensors in (agent.target_params, agent.critic_params)), tau)
         self._done("5. Polyak")
 
         return {"critic_loss": critic_loss, "policy_loss": policy_loss, "temperature_loss": temperature_loss,
@@ -694,6 +700,8 @@ class MultiSeedTrainer:
         self.obs = np.stack(observations)
         self.step_count, self.stats = 0, None
         self.episode_return, self.episode_returns = np.zeros(S), [[] for _ in self.seeds]
+        # as Trainer.episodes, per learner: every finished training episode's end step, return, length, terminated
+        self.episode_length, self.episodes = np.zeros(S, dtype=np.int64), [[] for _ in self.seeds]
         self.exact_resume = True
         self.update = MultiSeedUpdate(self.agent, config.batch_size)
         self.cuda_graph = bool(cuda_graph)
@@ -714,9 +722,10 @@ class MultiSeedTrainer:
         else:
             actions = self.graphed_act(self.obs) if self.cuda_graph else self.agent.act(self.obs)
         # 2. step every environment and check what comes back
-        next_obs, rewards, terminated, truncated = [], np.zeros(len(self.envs)), [], []
+        next_obs, rewards, terminated, truncated, infos = [], np.zeros(len(self.envs)), [], [], []
         for i, (env, action) in enumerate(zip(self.envs, actions)):
-            obs_i, rewards[i], term_i, trunc_i, _ = env.step(action)
+            obs_i, rewards[i], term_i, trunc_i, info_i = env.step(action)
+            infos.append(info_i)
             check_shape(step, obs_i, self.agent.obs_dim)
             check_finite(step, observation=obs_i, reward=rewards[i])
             next_obs.append(obs_i)
@@ -726,11 +735,15 @@ class MultiSeedTrainer:
         # 3. store: next_obs is the true final observation even when an episode was truncated
         self.buffer.add(self.obs, actions, rewards, next_obs, terminated, truncated)
         self.episode_return += rewards
+        self.episode_length += 1
         self.obs = next_obs
         for i, env in enumerate(self.envs):
             if terminated[i] or truncated[i]:
                 self.episode_returns[i].append(float(self.episode_return[i]))
-                self.episode_return[i] = 0.0
+                self.episodes[i].append({"step": step, "return": float(self.episode_return[i]),
+                                         "length": int(self.episode_length[i]), "terminated": bool(terminated[i]),
+                                         **({"success": bool(infos[i]["success"])} if "success" in infos[i] else {})})
+                self.episode_return[i], self.episode_length[i] = 0.0, 0
                 self.obs[i], _ = env.reset()
                 check_finite(step, observation=self.obs[i])
         # 4. learn: one batched gradient step (all learners) per environment step once the random phase is over
@@ -762,6 +775,7 @@ class MultiSeedTrainer:
         return {"agent": self.agent.state_dict(), "buffer": self.buffer.state_dict(), "step_count": self.step_count,
                 "episode_return": torch.from_numpy(self.episode_return.copy()),
                 "episode_returns": json.dumps(self.episode_returns), "obs": torch.from_numpy(self.obs.copy()),
+                "episodes": json.dumps(self.episodes), "episode_length": torch.from_numpy(self.episode_length.copy()),
                 "learning": self.learning, "action_space_rngs": json.dumps(
                     [env.action_space.np_random.bit_generator.state for env in self.envs]),
                 "env_exact": exact, **({"envs": env_states} if exact else {}),
@@ -774,6 +788,7 @@ class MultiSeedTrainer:
         self.buffer.load_state_dict(state["buffer"])
         self.step_count = int(state["step_count"])
         self.episode_returns = json.loads(state["episode_returns"])
+        self.episodes = json.loads(state["episodes"])
         self.stats = {} if state["learning"] else None
         if self.cuda_graph:
             self.graph_generator.set_state(state["graph_generator"].clone())
@@ -784,11 +799,12 @@ class MultiSeedTrainer:
                 env.action_space.np_random.bit_generator.state = rng_state
                 restore_env(env, env_state)
             self.obs, self.episode_return = state["obs"].numpy().copy(), state["episode_return"].numpy().copy()
+            self.episode_length = state["episode_length"].numpy().copy()
         else:
             for i, (env, seed) in enumerate(zip(self.envs, self.seeds)):
                 env.action_space.seed(seed + self.step_count)
                 self.obs[i], _ = env.reset(seed=seed + self.step_count)
-            self.episode_return[:] = 0.0
+            self.episode_return[:], self.episode_length[:] = 0.0, 0
 
     # ------------------------------------------------------------------------------------- one run per seed
     def trainer_state_dict(self, i: int) -> dict:
@@ -804,6 +820,7 @@ class MultiSeedTrainer:
                            "capacity": buffer.capacity, "added": buffer.added},
                 "step_count": self.step_count, "episode_return": float(self.episode_return[i]),
                 "episode_returns": torch.tensor(self.episode_returns[i], dtype=torch.float64),
+                "episodes": json.dumps(self.episodes[i]), "episode_length": int(self.episode_length[i]),
                 "obs": torch.from_numpy(np.array(self.obs[i])), "learning": self.learning,
                 "torch_rng": self.agent.generators[i].get_state(),
                 "action_space_rng": json.dumps(self.envs[i].action_space.np_random.bit_generator.state),
@@ -837,6 +854,10 @@ class MultiSeedTrainer:
             "step_count": states[0]["step_count"],
             "episode_return": torch.tensor([float(s["episode_return"]) for s in states], dtype=torch.float64),
             "episode_returns": json.dumps([s["episode_returns"].tolist() for s in states]),
+            # checkpoints from before the episode log: the returns only (as Trainer.load_state_dict)
+            "episodes": json.dumps([json.loads(s["episodes"]) if "episodes" in s else
+                                    [{"return": value} for value in s["episode_returns"].tolist()] for s in states]),
+            "episode_length": torch.tensor([int(s.get("episode_length", 0)) for s in states], dtype=torch.int64),
             "obs": torch.stack([s["obs"] for s in states]), "learning": states[0]["learning"],
             "action_space_rngs": json.dumps([json.loads(s["action_space_rng"]) for s in states]),
             "env_exact": exact, **({"envs": [s["env"] for s in states]} if exact else {})})

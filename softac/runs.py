@@ -770,80 +770,201 @@ def _continuation(run: Run, config, root: Path | None):
 def _train(run: Run, target: int, stop: Stop, results_root: Path, files: RunFiles, config, trainer, saved,
            continued: bool, report) -> dict:
     """work_on's body, with the trainer made: resume it, train, evaluate, checkpoint and publish."""
-    from softac.envs import make_env
-    from softac.train import evaluate
-
-    restarts = run.algo in RESTARTS
-    rows, wall_before, cpu_before, uid, resumes = [], 0.0, 0.0, uuid.uuid4().hex, []
-    if continued:
-        resumes = [f"continued from {run.start_from} at {run.start_steps:,} steps"
-                   f"{', rewards relabelled' if run.relabel else ', rewards as stored'}"]
     if saved is not None:
-        trainer_state, rows, meta = saved
-        if meta.get("fingerprint") != run.fingerprint():
-            raise PlanError(f"{run.key}: its checkpoint in {files.folder} was made by a different definition "
-                            f"({meta.get('fingerprint')}); restore the plan, or delete that folder to start over")
-        trainer.load_state_dict(trainer_state)
-        wall_before, uid, resumes = meta["wall_time_s"], meta["run_uid"], meta["resumes"]
-        cpu_before = meta.get("cpu_time_s", wall_before)
-        resumes = resumes + ["exact" if trainer.exact_resume else "approximate"]
-    # the step of the newest checkpoint on disk: a stop before any new step must not rewrite that file in place
-    # (a kill between its two renames would leave it with the old checksum, and it may be the only one)
-    last_saved = {"step": trainer.step_count if saved is not None else None}
-    eval_env = make_env(run.env_id)
-    start = time.perf_counter()
+        _check_fingerprint(run, files, saved)
+        trainer.load_state_dict(saved[0])
+    lane = _Lane(run, target, files, config, results_root, trainer, saved, continued)
+    _loop(trainer, [lane], target, stop, report)
+    return lane.meta
 
-    # one thread per worker: the core-time this run has used (and a learner's own processes': chapter 7's sampler)
-    cpu_time = lambda: time.process_time() + getattr(trainer, "extra_cpu_time_s", lambda: 0.0)()  # noqa: E731
-    cpu_start = cpu_time()
-    last = {"step": trainer.step_count, "time": time.perf_counter(), "cpu": cpu_start}
 
-    def evaluation_row(step: int) -> dict:
+def _check_fingerprint(run: Run, files: RunFiles, saved):
+    if saved[2].get("fingerprint") != run.fingerprint():
+        raise PlanError(f"{run.key}: its checkpoint in {files.folder} was made by a different definition "
+                        f"({saved[2].get('fingerprint')}); restore the plan, or delete that folder to start over")
+
+
+def _loop(trainer, lanes: list["_Lane"], target: int, stop: Stop, report):
+    """Step ``trainer`` to ``target`` (or until ``stop()``); each lane (a run the trainer advances) evaluates and
+    checkpoints on its schedule, and once more where the loop ends, so that nothing done is lost."""
+    for lane in lanes:
+        lane.start()
+    while trainer.step_count < target and not stop():
+        trainer.step()
+        for lane in lanes:
+            lane.after_step()
+        if report is not None:
+            rows = lanes[0].rows
+            report(trainer.step_count, target, rows[-1]["return_mean"] if rows else None)
+    for lane in lanes:
+        lane.finish()
+
+
+class _Lane:
+    """One run's bookkeeping in the queue's loop: its evaluation rows, clocks, checkpoints and publishing.
+    ``learner`` has Trainer's interface (step_count, config, agent, state_dict(), exact_resume, episodes); a packed
+    run's is its view of the multi-seed trainer (``_PackedLearner``), whose process CPU time ``share`` of the lanes
+    divide equally."""
+
+    def __init__(self, run: Run, target: int, files: RunFiles, config, results_root: Path, learner, saved,
+                 continued: bool = False, share: int = 1):
+        from softac.envs import make_env
+
+        self.run, self.target, self.files, self.config, self.results_root = run, target, files, config, results_root
+        self.learner, self.share, self.continued, self.meta = learner, share, continued, None
+        self.rows, self.wall_before, self.cpu_before, self.uid, self.resumes = [], 0.0, 0.0, uuid.uuid4().hex, []
+        if continued:
+            self.resumes = [f"continued from {run.start_from} at {run.start_steps:,} steps"
+                            f"{', rewards relabelled' if run.relabel else ', rewards as stored'}"]
+        if saved is not None:
+            _, self.rows, meta = saved
+            self.wall_before, self.uid, resumes = meta["wall_time_s"], meta["run_uid"], meta["resumes"]
+            self.cpu_before = meta.get("cpu_time_s", self.wall_before)
+            self.resumes = resumes + ["exact" if learner.exact_resume else "approximate"]
+        # the step of the newest checkpoint on disk: a stop before any new step must not rewrite that file in place
+        # (a kill between its two renames would leave it with the old checksum, and it may be the only one)
+        self.last_saved = learner.step_count if saved is not None else None
+        self.eval_env = make_env(run.env_id)
+
+    def cpu_time(self) -> float:
+        """This run's share of the process's CPU time (one thread per worker), with a learner's own processes'
+        (chapter 7's sampler)."""
+        extra = getattr(self.learner, "extra_cpu_time_s", lambda: 0.0)()
+        return time.process_time() / self.share + extra
+
+    def start(self):
+        self.clock_start, self.cpu_start = time.perf_counter(), self.cpu_time()
+        self.last = {"step": self.learner.step_count, "time": self.clock_start, "cpu": self.cpu_start}
+        if self.continued:  # where a continuation starts: the source's policy under this run's environment
+            self.rows.append(self.evaluation_row(self.learner.step_count))
+
+    def evaluation_row(self, step: int) -> dict:
+        from softac.train import evaluate
+
+        run, agent = self.run, self.learner.agent
         successes = []  # an env with a success criterion (the biped) reports info["success"] at an episode's end
-        returns = evaluate(trainer.agent, eval_env, run.eval_episodes, seed=run.seed + 10_000 + step,
+        returns = evaluate(agent, self.eval_env, run.eval_episodes, seed=run.seed + 10_000 + step,
                            successes=successes)
         success = {"success_rate": round(100.0 * float(np.mean(successes)), 1)} if successes else {}
         return {"step": step, "return_mean": round(float(returns.mean()), 2),
                 "return_std": round(float(returns.std()), 2), "return_min": round(float(returns.min()), 2),
                 "return_max": round(float(returns.max()), 2),
-                "wall_time_s": round(wall_before + time.perf_counter() - start, 1),
-                "alpha": round(float(getattr(trainer.agent, "alpha", float("nan"))), 5),
-                **success, **diagnostic_columns(run, trainer.agent, eval_env, step)}
+                "wall_time_s": round(self.wall_before + time.perf_counter() - self.clock_start, 1),
+                "alpha": round(float(getattr(agent, "alpha", float("nan"))), 5),
+                **success, **diagnostic_columns(run, agent, self.eval_env, step)}
 
-    def checkpoint():
-        now = time.perf_counter()
-        wall = wall_before + now - start
-        cpu_now = cpu_time()
-        meta = _meta(run, trainer, rows, wall, uid, target, resumes, cpu_before + cpu_now - cpu_start)
+    def after_step(self):
+        step = self.learner.step_count
+        if step % self.run.eval_every == 0:
+            self.rows.append(self.evaluation_row(step))
+        if step % self.run.checkpoint_every == 0 and step < self.target:
+            self.checkpoint()
+
+    def finish(self):
+        if self.meta is None or self.meta["steps_done"] != self.learner.step_count or self.learner.step_count >= self.target:
+            self.checkpoint()  # at the target, or where the stop found us: nothing done is lost
+
+    def checkpoint(self) -> dict:
+        run, learner, last = self.run, self.learner, self.last
+        now, cpu_now = time.perf_counter(), self.cpu_time()
+        wall = self.wall_before + now - self.clock_start
+        meta = _meta(run, learner, self.rows, wall, self.uid, self.target, self.resumes,
+                     self.cpu_before + cpu_now - self.cpu_start)
         meta["fingerprint"] = run.fingerprint()
-        learning_from = getattr(config, "random_steps", 0)  # PPO learns from its first rollout
-        if last["step"] >= learning_from and trainer.step_count > last["step"]:  # a learning-phase rate
-            meta["learning_steps_per_s"] = round((trainer.step_count - last["step"]) / (now - last["time"]), 1)
-            meta["learning_steps_per_cpu_s"] = round((trainer.step_count - last["step"]) / (cpu_now - last["cpu"]), 1)
-        last.update(step=trainer.step_count, time=now, cpu=cpu_now)
-        if not restarts and trainer.step_count != last_saved["step"]:
-            files.save(trainer.state_dict(), rows, meta)
-            last_saved["step"] = trainer.step_count
-        actor = _exported_actor(trainer.agent.state_dict()) if run.export_actor and meta["finished"] else None
-        publish(run, rows, {k: v for k, v in meta.items() if k != "fingerprint"}, results_root, actor,
-                _episode_rows(trainer.episodes) if run.log_episodes else None)
+        learning_from = getattr(self.config, "random_steps", 0)  # PPO learns from its first rollout
+        if last["step"] >= learning_from and learner.step_count > last["step"]:  # a learning-phase rate
+            meta["learning_steps_per_s"] = round((learner.step_count - last["step"]) / (now - last["time"]), 1)
+            meta["learning_steps_per_cpu_s"] = round((learner.step_count - last["step"]) / (cpu_now - last["cpu"]), 1)
+        last.update(step=learner.step_count, time=now, cpu=cpu_now)
+        if run.algo not in RESTARTS and learner.step_count != self.last_saved:
+            self.files.save(learner.state_dict(), self.rows, meta)
+            self.last_saved = learner.step_count
+        actor = _exported_actor(learner.agent.state_dict()) if run.export_actor and meta["finished"] else None
+        publish(run, self.rows, {k: v for k, v in meta.items() if k != "fingerprint"}, self.results_root, actor,
+                _episode_rows(learner.episodes) if run.log_episodes else None)
+        self.meta = meta
         return meta
 
-    meta = None
-    if continued:  # where the continuation starts: the source's policy under this run's environment (0 new steps)
-        rows.append(evaluation_row(trainer.step_count))
-    while trainer.step_count < target and not stop():
-        trainer.step()
-        step = trainer.step_count
-        if step % run.eval_every == 0:
-            rows.append(evaluation_row(step))
-        if step % run.checkpoint_every == 0 and step < target:
-            meta = checkpoint()
-        if report is not None:
-            report(trainer.step_count, target, rows[-1]["return_mean"] if rows else None)
-    if meta is None or meta["steps_done"] != trainer.step_count or trainer.step_count >= target:
-        meta = checkpoint()  # at the target, or where the stop found us: nothing done is lost
-    return meta
+
+# ---------------------------------------------------------------------------------------------- packing
+def pack_key(run: Run) -> tuple | None:
+    """What runs packed into one process must share (all but the seed), or None for a run that cannot be packed:
+    softac.multiseed trains SAC with the fused update and white exploration noise, from its own start (no
+    continuation) and without info values in its buffer."""
+    if run.algo != "sac" or run.info_keys or run.start_from:
+        return None
+    overrides = run.overrides
+    if overrides.get("fused_update", True) is False or overrides.get("exploration_noise", "white") != "white":
+        return None
+    return (run.env_id, run.config, run.eval_every, run.eval_episodes, run.checkpoint_every, run.steps,
+            run.export_actor, run.log_episodes, *(getattr(run, option) for option in DIAGNOSTICS))
+
+
+class _PackedLearner:
+    """Learner i of a MultiSeedTrainer as the queue's loop sees one run: Trainer's interface, its checkpoint an
+    ordinary Trainer checkpoint (``trainer_state_dict(i)``), so that the run resumes packed or alone alike."""
+
+    update_name = "fused"
+
+    def __init__(self, trainer, i: int, keys: list[str]):
+        self.trainer, self.i, self.keys = trainer, i, keys
+
+    @property
+    def step_count(self) -> int:
+        return self.trainer.step_count
+
+    @property
+    def config(self):
+        return self.trainer.config
+
+    @property
+    def exact_resume(self) -> bool:
+        return self.trainer.exact_resume
+
+    @property
+    def agent(self):  # an ordinary SAC copy of learner i (evaluation, export): made when asked for
+        return self.trainer.agent.learner(self.i)
+
+    @property
+    def episodes(self) -> list[dict]:
+        return self.trainer.episodes[self.i]
+
+    def state_dict(self) -> dict:
+        return self.trainer.trainer_state_dict(self.i)
+
+    def extra_meta(self) -> dict:
+        return {"packed_with": [key for key in self.keys if key != self.keys[self.i]]}
+
+
+def work_on_pack(runs: list[Run], target: int, stop: Stop, results_root: Path = DEFAULT_RESULTS,
+                 root: Path | None = None, report=None) -> list[dict]:
+    """Train runs that differ only in their seed (one ``pack_key``) in one process, as one
+    ``softac.multiseed.MultiSeedTrainer``, from their checkpoints (all at one step count) or from the start. Each
+    run keeps its own checkpoints and results, exactly those it would have alone: on the CPU at one thread learner
+    i's arithmetic is the single Trainer's bit for bit (tests/test_runs_pack.py), so a packed run may later resume
+    alone and the other way round. The caller holds every run's lock. Returns each run's last metadata."""
+    from softac.multiseed import MultiSeedTrainer
+    from softac.sac import SACConfig
+
+    keys = {pack_key(run) for run in runs}
+    if len(keys) != 1 or None in keys or len({run.seed for run in runs}) != len(runs):
+        raise ValueError(f"runs packed together must differ only in their seeds: {[run.key for run in runs]}")
+    files = [RunFiles(run, root) for run in runs]
+    saved = [f.load() for f in files]
+    if any(s is None for s in saved) and any(s is not None for s in saved):
+        raise ValueError("packed runs start together from step 0 or resume together from checkpoints")
+    for run, f, state in zip(runs, files, saved):
+        if state is not None:
+            _check_fingerprint(run, f, state)
+    config = SACConfig.from_dict(runs[0].overrides)
+    trainer = MultiSeedTrainer(runs[0].env_id, [run.seed for run in runs], config, capacity=runs[0].steps)
+    if saved[0] is not None:  # refuses checkpoints at different step counts or begun with SAC.update
+        trainer.load_trainer_state_dicts([state[0] for state in saved])
+    keys = [run.key for run in runs]
+    lanes = [_Lane(run, target, f, config, results_root, _PackedLearner(trainer, i, keys), state, share=len(runs))
+             for i, (run, f, state) in enumerate(zip(runs, files, saved))]
+    _loop(trainer, lanes, target, stop, report)
+    return [lane.meta for lane in lanes]
 
 
 def _episode_rows(episodes: list[dict]) -> list[dict]:
@@ -1023,9 +1144,42 @@ def _progress_printer(job: int, key: str, interactive: bool):
     return report
 
 
+def _pack_companions(item: Item, todo: list[Item], pack: int, root: Path | None) -> list[tuple[Item, object]]:
+    """Up to pack - 1 more runs for ``item``'s process, each locked: unfinished, of its pack_key and target, at
+    the same step count in their checkpoints (0: none yet), begun with the fused update. Returns (item, lock)s."""
+    key = pack_key(item.run)
+    if pack < 2 or key is None:
+        return []
+
+    def start_step(run):  # where the run would start; None: it cannot join (begun with SAC.update)
+        local = RunFiles(run, root).progress()
+        if local is None:
+            return 0
+        return local["steps_done"] if local.get("update", "reference") == "fused" else None
+
+    first = start_step(item.run)
+    if first is None:
+        return []
+    companions = []
+    for other in todo:
+        if len(companions) == pack - 1:
+            break
+        if (other.run.key == item.run.key or other.steps != item.steps or pack_key(other.run) != key
+                or any(c.run.seed == other.run.seed for c, _ in companions) or start_step(other.run) != first):
+            continue
+        lock = RunFiles(other.run, root).lock()
+        if lock is not None:
+            if start_step(other.run) == first:  # it may have moved while we looked
+                companions.append((other, lock))
+            else:
+                lock.close()
+    return companions
+
+
 def worker(plan_path: str, job: int, deadline: float | None, only: str | None, results_root: str | None,
-           root: str | None, interactive: bool):
-    """One worker process: take the first unfinished, unlocked run; work on it; repeat until none is left."""
+           root: str | None, interactive: bool, pack: int = 1):
+    """One worker process: take the first unfinished, unlocked run; work on it (with up to ``pack`` - 1 more runs
+    that differ from it only in the seed, in one process: ``work_on_pack``); repeat until none is left."""
     import torch
 
     torch.set_num_threads(1)
@@ -1049,27 +1203,40 @@ def worker(plan_path: str, job: int, deadline: float | None, only: str | None, r
             lock = RunFiles(item.run, root_path).lock()
             if lock is None:
                 continue
+            companions = []
             try:
                 if run_progress(item.run, plan.results_root, root_path)["steps_done"] >= item.steps:
                     break  # another worker finished it while we looked
-                report = _progress_printer(job, item.run.key, interactive)
+                companions = _pack_companions(item, todo, pack, root_path)
+                packed = [item] + [other for other, _ in companions]
+                label = item.run.key + (f" (+ {len(companions)} packed: seeds "
+                                        f"{', '.join(str(o.run.seed) for o in packed)})" if companions else "")
+                report = _progress_printer(job, label, interactive)
                 try:
-                    meta = work_on(item.run, item.steps, stop, plan.results_root, root_path, report)
+                    if companions:
+                        metas = work_on_pack([o.run for o in packed], item.steps, stop, plan.results_root,
+                                             root_path, report)
+                    else:
+                        metas = [work_on(item.run, item.steps, stop, plan.results_root, root_path, report)]
                 finally:
                     report.close()
                 if not interactive:
                     kept = "cannot resume: restarts from 0" if item.run.algo in RESTARTS else "checkpointed"
-                    print(f"[job {job}] {item.run.key}: {'finished' if meta['finished'] else 'stopped'} at "
-                          f"{meta['steps_done']:,} steps ({kept})", flush=True)
+                    for meta in metas:
+                        print(f"[job {job}] {meta['run']}: {'finished' if meta['finished'] else 'stopped'} at "
+                              f"{meta['steps_done']:,} steps ({kept})", flush=True)
             except RunSkipped as err:
                 print(f"[job {job}] {item.run.key}: skipped: {err}", flush=True)
                 tried_and_failed.add(item.run.key)
             except Exception as err:  # a run that fails must not stop the others; its checkpoint stays
-                print(f"[job {job}] {item.run.key}: failed: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
-                tried_and_failed.add(item.run.key)
+                names = ", ".join([item.run.key] + [other.run.key for other, _ in companions])
+                print(f"[job {job}] {names}: failed: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
+                tried_and_failed.update([item.run.key] + [other.run.key for other, _ in companions])
                 failed = True
             finally:
                 lock.close()
+                for _, other_lock in companions:
+                    other_lock.close()
             break
         else:
             break  # nothing left that this worker may take
@@ -1078,8 +1245,9 @@ def worker(plan_path: str, job: int, deadline: float | None, only: str | None, r
 
 
 def work(plan_path=None, jobs: int = 1, deadline: float | None = None, only: str | None = None,
-         results_root=None, root=None) -> int:
-    """Run ``jobs`` worker processes (one thread each) until the queue is empty or the deadline passes."""
+         results_root=None, root=None, pack: int = 1) -> int:
+    """Run ``jobs`` worker processes (one thread each) until the queue is empty or the deadline passes; each packs
+    up to ``pack`` runs that differ only in their seed into its process (``work_on_pack``)."""
     import multiprocessing as mp
 
     plan = load_plan(plan_path, results_root)  # a bad plan fails here, before any process starts
@@ -1087,7 +1255,7 @@ def work(plan_path=None, jobs: int = 1, deadline: float | None = None, only: str
     context = mp.get_context("spawn")
     interactive = sys.stderr.isatty()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    args = (str(plan.path), deadline, only, str(plan.results_root), str(root) if root else None, interactive)
+    args = (str(plan.path), deadline, only, str(plan.results_root), str(root) if root else None, interactive, pack)
     processes = [context.Process(target=worker, args=(args[0], job, *args[1:]), daemon=False) for job in range(jobs)]
     stopping = []
 
@@ -1229,6 +1397,8 @@ def add_cli(subparsers):
     w.add_argument("--hours", type=float, default=None, help="stop after this many hours")
     w.add_argument("--until", default=None, help="stop at this clock time, HH:MM")
     w.add_argument("--only", default=None, help="only runs or experiments matching this regular expression")
+    w.add_argument("--pack", type=int, default=1, metavar="S",
+                   help="train up to S runs that differ only in their seed in one worker process (SAC; default 1)")
     w.add_argument("--ray", default=None, metavar="ADDRESS", help="run on a Ray cluster ('auto', or host:port)")
     w.add_argument("--plan", default=None, help="the plan file (default book/runs.toml)")
     w.add_argument("--results", default=None, help="the results folder (default book/results)")
@@ -1254,6 +1424,10 @@ def _cli_work(args) -> int:
 
     if args.jobs < 1:
         raise CLIError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.pack < 1:
+        raise CLIError(f"--pack must be >= 1, got {args.pack}")
+    if args.pack > 1 and args.ray:
+        raise CLIError("--pack is for local workers; the Ray backend runs one run per task")
     if args.only is not None:
         try:
             re.compile(args.only)  # else every worker process would die of it, each with a traceback
@@ -1274,5 +1448,6 @@ def _cli_work(args) -> int:
                   f"{meta['run']}: {meta['steps_done']:,} steps, {'finished' if meta['finished'] else 'stopped'}")
         return 1 if any("failed" in meta for meta in outcomes) else 0
     when = time.strftime("%H:%M", time.localtime(deadline)) if deadline else "the queue is empty"
-    print(f"softac runs: {args.jobs} job(s) until {when}; checkpoints in {runs_dir()}", flush=True)
-    return work(plan.path, args.jobs, deadline, args.only, plan.results_root)
+    packing = f", up to {args.pack} runs per job" if args.pack > 1 else ""
+    print(f"softac runs: {args.jobs} job(s){packing} until {when}; checkpoints in {runs_dir()}", flush=True)
+    return work(plan.path, args.jobs, deadline, args.only, plan.results_root, pack=args.pack)
