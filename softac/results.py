@@ -30,16 +30,19 @@ SOURCES = {
     "Spinning Up": "OpenAI Spinning Up SAC benchmark: v3 envs, 10 seeds, deterministic test every 10k steps, "
                    "fixed alpha 0.2, lr 1e-3, batch 100; mean curve smoothed over 11 epochs (band: std); "
                    "~ read off its figures",
-    "SAC paper": "Haarnoja et al. 2018b, Fig. 1 (learned alpha); ~ read off the figure, as quoted in CleanRL's docs",
-    "CleanRL": "CleanRL sac_continuous_action.py: training episodic return, 3 seeds, v4 envs",
-    "SB3 zoo": "rl-baselines3-zoo benchmark.md: 1 run, v3 envs, deterministic evaluation",
+    "SAC paper": "Haarnoja et al. 2018b, Fig. 1 (learned alpha), deterministic evaluation; ~ read off the figure, "
+                 "as quoted in CleanRL's docs",
+    "CleanRL": "CleanRL sac_continuous_action.py: training episodic return, 3 seeds, v2 envs (Humanoid: v4), "
+               "critic lr 1e-3",
+    "SB3 zoo": "rl-baselines3-zoo benchmark.md: 1 run, v3 envs, deterministic evaluation, SB3's defaults with "
+               "learning_starts 10,000",
 }
 PUBLISHED = {  # (source, env, step) -> return
     ("Spinning Up", "HalfCheetah-v5", 100_000): "~6,080", ("Spinning Up", "Hopper-v5", 100_000): "~1,160",
     ("Spinning Up", "Walker2d-v5", 100_000): "~770", ("Spinning Up", "Ant-v5", 100_000): "~770",
     ("Spinning Up", "HalfCheetah-v5", 300_000): "~9,160", ("Spinning Up", "Hopper-v5", 300_000): "~2,890",
     ("SAC paper", "HalfCheetah-v5", 1_000_000): "~11,250", ("SAC paper", "Walker2d-v5", 1_000_000): "~4,800",
-    ("SAC paper", "Hopper-v5", 1_000_000): "~3,300", ("SAC paper", "Humanoid-v5", 1_000_000): "~4,500",
+    ("SAC paper", "Hopper-v5", 1_000_000): "~3,250", ("SAC paper", "Humanoid-v5", 1_000_000): "~4,500",
     ("CleanRL", "HalfCheetah-v5", 1_000_000): "9,634.89", ("CleanRL", "Walker2d-v5", 1_000_000): "3,591.45",
     ("CleanRL", "Hopper-v5", 1_000_000): "2,310.46", ("CleanRL", "Humanoid-v5", 1_000_000): "4,996.29",
     ("SB3 zoo", "HalfCheetah-v5", 1_000_000): "9,535", ("SB3 zoo", "Hopper-v5", 1_000_000): "2,326",
@@ -259,22 +262,26 @@ def core_hours(meta: dict) -> float:
 
 def rerun_cost(plan, chapter: int) -> list[dict]:
     """What rerunning every run a chapter cites costs, each at the largest step count the plan needs of it:
-    core-hours per step measured by the finished runs of the same algorithm and robot (``measured``), else by
-    every finished run (an estimate, ``measured`` False; None if nothing has finished)."""
+    core-hours per step measured by the finished runs of the same algorithm, robot and configuration
+    (``measured``), else by every finished run (an estimate, ``measured`` False; None if nothing has finished).
+    ``measured_by``: the keys of the runs whose median it is (a variant with other settings, say one critic,
+    costs differently per step, so it is not one of them)."""
     from softac.runs import published_meta
 
-    per_step: dict[tuple[str, str], list[float]] = {}
-    for run in plan.runs.values():
+    per_step: dict[tuple[str, str, str], dict[str, float]] = {}
+    for key, run in plan.runs.items():
         meta = published_meta(run, plan.results_root)
         if meta is not None and meta.get("finished") and meta.get("steps_done"):
-            per_step.setdefault((meta.get("algo", "sac"), run.env_id), []).append(core_hours(meta) / meta["steps_done"])
-    every = [cost for costs in per_step.values() for cost in costs]
+            per_step.setdefault((run.algo, run.env_id, run.config), {})[key] = core_hours(meta) / meta["steps_done"]
+    every = {key: cost for costs in per_step.values() for key, cost in costs.items()}
     rows = []
     for run in {item.run.key: item.run for item in plan.items if item.chapter == chapter}.values():
-        own = per_step.get((run.algo, run.env_id))
-        cost = float(np.median(own)) if own else (float(np.median(every)) if every else None)
+        own = per_step.get((run.algo, run.env_id, run.config), {})
+        basis = own or every
+        cost = float(np.median(list(basis.values()))) if basis else None
         rows.append({"run": run.key, "algo": run.algo, "env_id": run.env_id, "steps": run.steps,
-                     "core_hours": None if cost is None else cost * run.steps, "measured": bool(own)})
+                     "core_hours": None if cost is None else cost * run.steps, "measured": bool(own),
+                     "measured_by": sorted(basis)})
     return rows
 
 
