@@ -41,8 +41,8 @@
 # * **Ant**: a four-legged robot in 3-D, 8 actuated joints; observations include contact forces; paid forward velocity
 #   plus 1 per step for staying healthy, minus control and contact costs. Terminates unless the state is finite and
 #   0.2 <= z <= 1 (inclusive).
-# * **Humanoid**: a 3-D humanoid, 17 actuated joints, 348 observations; paid forward velocity plus 5 per step for
-#   staying healthy, minus control and contact costs. Terminates unless 1 < z < 2.
+# * **Humanoid**: a 3-D humanoid, 17 actuated joints, 348 observations; paid 1.25 times its forward velocity plus 5
+#   per step for staying healthy, minus control and contact costs. Terminates unless 1 < z < 2.
 #
 # The sizes, as Gymnasium reports them (`softac.envs.make_env` is `gymnasium.make` without a deprecation notice that
 # HalfCheetah's model file makes MuJoCo print):
@@ -194,7 +194,7 @@ assert np.isclose(shift, 17 * np.log(0.4), atol=1e-5)  # Humanoid, the last robo
 # it is the same in quick and full mode. What 20k steps of `SACConfig()` give is not retrained here: full mode prints
 # the first 20k steps of the committed seed 0 of the run plan's `ch05-robots-100k` (below), evaluated every 5k steps
 # with 10 deterministic episodes; its first 5k steps are uniformly random actions (`random_steps`). The learning
-# curves below show all of its 100k steps, beside the other seeds and robots.
+# curves below show all of its committed steps, beside the other seeds and robots.
 
 # %%
 demo_steps, demo_config = 300, SACConfig(hidden=(32, 32), random_steps=150, batch_size=32)
@@ -235,10 +235,16 @@ if not QUICK:
 # bit for bit), at no cost that `benchmarks/sb3_overhead.py` can resolve: it times both in CPU time, interleaved, on
 # HalfCheetah-v5, and its differences lie within the timing's noise, in either direction (one run on this book's
 # loaded 2-core machine: 19.0 against 20.8 CPU-ms per learning step, the step-by-step driver the faster; no result
-# file is kept). The algorithm is the same; the code is not: SB3 steps the temperature first in each update and
-# reuses one action sample for the temperature and actor losses, and its replay buffer and networks are its own. SB3
-# saves a model only by pickling, which this book never loads, so an SB3 run cannot resume: a stopped one starts over
-# from step 0, and the queue does not start one that its deadline would cut short.
+# file is kept). The algorithm is the same, and so is each of its losses (SB3's temperature loss is in $\log\alpha$
+# too, eq. (log-temperature-loss)); the code is not. SB3 steps the temperature first in each update and softac last,
+# which changes only the order in which random numbers are drawn: both use the temperature from before its step in
+# the critic target and the actor loss, and both step it on the $\log\pi$ of the actor loss's sample. SB3 computes
+# the tanh correction as $\log(1 - \tanh^2 u + 10^{-6})$, which stops falling at $\log 10^{-6} \approx -13.8$ per joint
+# where an action saturates, where softac computes it exactly (`softac.distributions`); its replay buffer and networks
+# are its own (the same sizes and PyTorch's default initialisation). SB3 saves a model's tensors as tensors, but the
+# rest of it (spaces, schedules) and its replay buffer only by pickling, which this book never loads, so an SB3 run
+# cannot resume: a stopped one starts over from step 0, and the queue does not start one that its deadline would cut
+# short.
 
 # %% [markdown]
 # What has been run, read from the metadata committed beside each result (a robot missing here has not run with
@@ -276,31 +282,50 @@ if not sb3:
     print("   SB3: no run committed yet (experiment ch05-sb3-100k; needs the [bench] extra)")
 
 # %% [markdown]
-# The curves, with each robot's uniformly random policy as a dotted line (the mean of five episodes). The claim that
-# could fail: every seed, softac's or SB3's, that has reached 100k steps scores above the best of those five random
-# episodes. That is the weakest sign of learning, not the papers' claim of reliability; the statistics below are for
-# that.
+# The curves, with two policies that learn nothing, five episodes each: uniformly random actions (dotted) and zero
+# torque in every joint (dash-dotted). The claim that could fail: every seed, softac's or SB3's, that has reached 100k
+# steps scores above the best of the five random episodes. That is the weakest sign of learning, and on a robot paid
+# for staying healthy it is too weak: random torques end Ant's episodes early and pay control costs, while zero torque
+# lets it stand for all 1000 steps and collect its healthy reward, about 1,000, so a policy that moves but ends its
+# episodes early can score less than one that stands still. Each seed at 100k is therefore also set beside the best
+# zero-torque episode, printed, not asserted: a seed below it has learned less than standing still. (The first point of each curve, at 5k steps, is the untrained actor, whose
+# deterministic action is close to zero: on Ant it is the zero-torque score.) That is still not the papers' claim of
+# reliability; the statistics below are for that.
 
 # %%
 plotted = [env_id for env_id in ROBOTS if env_id in runs or env_id in sb3]
-random_returns = {}  # the uniformly random policy, five episodes per plotted robot
-for env_id in plotted:
+
+
+def episode_returns(env_id, policy, episodes=5):
+    """Returns of ``episodes`` episodes (reset seeds 0, 1, ...) of ``policy(env) -> action``."""
     env = make_env(env_id)
     env.action_space.seed(0)
-    random_returns[env_id] = []
-    for episode in range(5):
+    returns = []
+    for episode in range(episodes):
         env.reset(seed=episode)
         done, total = False, 0.0
         while not done:
-            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            _, reward, terminated, truncated, _ = env.step(policy(env))
             total, done = total + float(reward), terminated or truncated
-        random_returns[env_id].append(total)
+        returns.append(total)
+    return returns
+
+
+random_returns = {env_id: episode_returns(env_id, lambda env: env.action_space.sample()) for env_id in plotted}
+zero_returns = {env_id: episode_returns(env_id, lambda env: np.zeros(env.action_space.shape)) for env_id in plotted}
+below_standing = []  # (learner, robot, seeds at or below the best zero-torque episode at 100k, seeds there)
+for env_id in plotted:
     for name, results in (("softac", runs), ("SB3", sb3)):
         stats = statistics_at(results[env_id], 100_000) if env_id in results else None
         if stats is not None:
-            print(f"{name:>6} {env_id:>15}: worst seed at 100k {stats.worst:,.0f}, best random episode "
-                  f"{max(random_returns[env_id]):,.0f}")
-            assert stats.worst > max(random_returns[env_id]), (name, env_id)
+            best_random, best_zero = max(random_returns[env_id]), max(zero_returns[env_id])
+            print(f"{name:>6} {env_id:>15}: seeds at 100k {stats.worst:,.0f} to {stats.best:,.0f}; best random "
+                  f"episode {best_random:,.0f}, best zero-torque episode {best_zero:,.0f}")
+            assert stats.worst > best_random, (name, env_id)
+            if stats.worst <= best_zero:
+                below_standing.append((name, env_id, sum(r <= best_zero for r in stats.returns), stats.n_seeds))
+for name, env_id, below, n in below_standing:
+    print(f"{name} on {env_id}: {below} of {n} seeds at 100k score no more than standing still with zero torque")
 if plotted:
     columns = min(2, len(plotted))  # two robots a row: four in one row are too small to read on a page
     rows = -(-len(plotted) // columns)
@@ -313,6 +338,7 @@ if plotted:
                 run = results[env_id]
                 plot_learning_curves(ax, run["steps"], run["returns"], label=f"{name}, seeds {run['seeds']}", color=color)
         ax.axhline(np.mean(random_returns[env_id]), color="gray", ls=":", label="uniformly random actions")
+        ax.axhline(np.mean(zero_returns[env_id]), color="gray", ls="-.", label="zero torque")
         ax.set(title=env_id, xlabel="environment step", ylabel="deterministic return")
         ax.legend(fontsize=8)
     fig.suptitle("mean over seeds, band from the worst to the best seed")
@@ -324,11 +350,11 @@ else:
 # %% [markdown]
 # ## Statistics over seeds
 #
-# A handful of seeds is a small sample from a wide distribution: on Hopper two runs of the same code can end 1,000
-# apart. Agarwal et al. ("Deep Reinforcement Learning at the Edge of the Statistical Precipice", 2021) recommend
-# reporting, instead of a mean with no interval, the **interquartile mean** (IQM: the mean of the middle half of the
-# runs, less swayed by one failed or one lucky seed than the mean, using more of them than the median) with a
-# **stratified bootstrap** confidence interval: resample the runs with replacement within each task, recompute the
+# A handful of seeds is a small sample from a wide distribution: seeds of one configuration can end far apart (the
+# worst-to-best ranges in the table below). Agarwal et al. ("Deep Reinforcement Learning at the Edge of the
+# Statistical Precipice", 2021) recommend reporting, instead of a mean with no interval, the **interquartile mean**
+# (IQM: the mean of the middle half of the runs, less swayed by one failed or one lucky seed than the mean, using
+# more of them than the median) with a **stratified bootstrap** confidence interval: resample the runs with replacement within each task, recompute the
 # statistic, and take the interval between the 2.5th and 97.5th percentiles of the resampled values. For one robot
 # at a time, "within each task" means a bootstrap over that robot's seeds, which is what is done here. With $n$
 # returns sorted, $x_{(1)} \le \dots \le x_{(n)}$, and $k = \lfloor n/4 \rfloor$:
@@ -401,11 +427,15 @@ for name, results in (("softac", runs), ("SB3", sb3)):
 # ## Beside the published record
 #
 # Each published figure is quoted with its source and conditions. The Spinning Up and SAC-paper figures were read off
-# plots (marked ~); Spinning Up used a fixed $\alpha = 0.2$, a learning rate of $10^{-3}$ and batch 100, and its mean
-# curve is smoothed over 11 epochs, so its value at a step is an average of neighbouring evaluations. Gymnasium's v5
-# robots differ slightly from the v1-v4 ones of the sources, so only large gaps mean anything. For
-# softac and for SB3 each row gives the median over seeds with the worst and best seed and the number of seeds that
-# reached that step, then the IQM with its 95% bootstrap interval, eq. (iqm-bootstrap).
+# plots (marked ~); Spinning Up used a fixed $\alpha = 0.2$, a learning rate of $10^{-3}$ and batch 100, evaluated
+# every 10k steps and smoothed its mean curve over a window of 11 epochs, so its value at a step averages
+# evaluations from well before and after it. CleanRL's figures are the returns of its training episodes, taken with
+# the exploring stochastic policy, not a deterministic evaluation. Each published figure is a mean over its seeds
+# (the SB3 zoo's is one run); softac's and SB3's rows give a median and an IQM, which for three seeds is their mean.
+# Gymnasium's v5 robots differ from the v1-v4 ones of the sources (Ant the most: Gymnasium's notes list changes to
+# its observation, its contact cost and its healthy reward), so only large gaps mean anything. For softac and for
+# SB3 each row gives the median over seeds with the worst and best seed and the number of seeds that reached that
+# step, then the IQM with its 95% bootstrap interval, eq. (iqm-bootstrap).
 
 # %%
 print(comparison_table(runs, sb3))
@@ -445,48 +475,109 @@ if widths:
 # %% [markdown]
 # ## What a rerun costs
 #
-# Every published run records its compute. From the finished runs, the core-hours per environment step of each
-# algorithm and robot give what rerunning every run of this chapter costs, each at the largest step count the plan
-# needs (a robot or algorithm with no finished run yet is estimated from the others, marked "estimated": for Humanoid,
-# the largest model with 348 inputs, that estimate from smaller robots is likely low). Runs from before the queue
-# recorded wall time, not CPU time, on a busy 2-core machine, so their figures are upper bounds.
+# Every published run records its compute (`env_steps_per_s` and `core_hours` in its metadata). From the finished
+# runs, the core-hours per environment step of each algorithm, robot and configuration give what rerunning every run
+# of this chapter costs, each at the largest step count the plan needs (a robot or algorithm with no finished run yet
+# is estimated from the others, marked "estimated": for Humanoid, the largest model with 348 inputs, that estimate
+# from smaller robots is likely low; with no finished run at all the cost is unknown). Two kinds of run overstate what
+# a rerun with today's code costs, and each line counts how many of the runs it is measured by are of either kind:
+# runs from before the queue recorded wall time, not CPU time, on a busy 2-core machine, so their figures are upper
+# bounds; and runs that took `SAC.update` (those from before the fused update became the default) spent more per step
+# than the fused update does.
 
 # %%
+from softac.runs import published_meta
+
 cost = rerun_cost(plan, chapter=5)
 cpus = sorted({meta["cpu"] for results in (runs, sb3) for run in results.values() for meta in run["meta"]})
 by_group: dict = {}
 for row in cost:
-    group = by_group.setdefault((row["algo"], row["env_id"], row["steps"]), {"runs": 0, "core_hours": 0.0, "measured": row["measured"]})
+    group = by_group.setdefault((row["algo"], row["env_id"], row["steps"]),
+                                {"runs": 0, "core_hours": 0.0, "measured": row["measured"], "basis": set()})
     group["runs"] += 1
-    group["core_hours"] += row["core_hours"] or 0.0
+    group["core_hours"] = None if row["core_hours"] is None else group["core_hours"] + row["core_hours"]
+    group["basis"] |= set(row["measured_by"])
+
+
+def basis_note(keys):
+    """How many of the finished runs a figure is measured by timed wall clock only, or took SAC.update."""
+    metas = [published_meta(plan.runs[key], plan.results_root) for key in sorted(keys)]
+    by_wall = sum(not meta.get("cpu_time_s") for meta in metas)
+    by_reference = sum(plan.runs[key].algo == "sac" and not meta["sac_config"].get("fused_update")
+                       for key, meta in zip(sorted(keys), metas))
+    notes = ([f"{by_wall} timed by wall clock only"] if by_wall else []) + (
+        [f"{by_reference} by SAC.update"] if by_reference else [])
+    return f"from {len(metas)} finished run(s)" + "".join(f", {note}" for note in notes)
+
+
 for (algo, env_id, steps), group in by_group.items():
-    print(f"{algo:>8} {env_id:>15} x {group['runs']} seed(s) to {steps:>7,} steps: {group['core_hours']:5.1f} core-hours"
-          f"{'' if group['measured'] else ' (estimated)'}")
-total = sum(group["core_hours"] for group in by_group.values())
-print(f"\nall of chapter 5: about {total:.0f} core-hours on {', '.join(cpus) or 'this machine'}; "
-      f"`softac runs work --jobs N` spreads them over N cores (about {total / 2:.0f} hours on 2)")
+    figure = "unknown" if group["core_hours"] is None else f"{group['core_hours']:5.1f} core-hours"
+    print(f"{algo:>8} {env_id:>15} x {group['runs']} seed(s) to {steps:>7,} steps: {figure}"
+          + ("" if group["core_hours"] is None else f" ({'' if group['measured'] else 'estimated, '}"
+                                                    f"{basis_note(group['basis'])})"))
+if any(group["core_hours"] is None for group in by_group.values()):
+    print("\nno run of the plan has finished yet: what a rerun costs is unknown until one has")
+else:
+    total = sum(group["core_hours"] for group in by_group.values())
+    print(f"\nall of chapter 5: about {total:.0f} core-hours on {', '.join(cpus) or 'this machine'}; "
+          f"`softac runs work --jobs N` spreads them over N cores (about {total / 2:.0f} hours on 2)")
 
 # %% [markdown]
 # ## A filmstrip
 #
 # MuJoCo renders offscreen through EGL (`MUJOCO_GL=egl`), no display needed. The run queue exports a small actor file
 # (`<env>_seed<k>_actor.pt`: configuration, bounds, actor weights, loaded with `weights_only=True`) when a run
-# finishes an experiment that asks for one (the 100k runs), and again when it finishes a longer one. Each robot's row
-# shows the lowest seed's exported policy; a robot without one shows an untrained policy, labelled as such.
+# finishes the step count it is being trained to, where an experiment asks for one (the 100k runs). The file holds no
+# step count, and a run trained straight to 300k, or rerun from scratch, leaves an older run's file in place until it
+# finishes; so before a policy is shown it is checked to be the one its label names. The claim that could fail:
+# replaying the run's evaluation at that step (its 10 episodes, seeded `seed + 10000 + step`) with the exported actor
+# gives exactly the committed return (which the CSV rounds to 0.01). Each robot's row shows the lowest seed whose
+# actor passes, at the largest step count of the plan it passes at; an actor that passes at none is reported and not
+# shown, and a robot without one shows an untrained policy, labelled as such.
 
 # %%
-mujoco_results = plan.results_root / "mujoco"
+from softac.results import exported_actors
+from softac.train import evaluate
+
+exported = {**exported_actors(plan, "ch05-robots-100k"), **exported_actors(plan, "ch05-humanoid-100k")}
+chapter_steps = {}  # run key -> the step counts chapter 5's experiments train it to
+for item in plan.items:
+    if item.chapter == 5:
+        chapter_steps.setdefault(item.run.key, set()).add(item.steps)
+
+
+def step_reproduced(env_id, seed, actor_path):
+    """The largest of the run's step counts at which the exported actor replays the committed evaluation, or None."""
+    run = next(item.run for item in plan.items_of("ch05-robots-100k") + plan.items_of("ch05-humanoid-100k")
+               if (item.run.env_id, item.run.seed) == (env_id, seed))
+    committed = runs[env_id]["returns"][runs[env_id]["seeds"].index(seed)]
+    agent = SAC.load_actor(actor_path)
+    for step in sorted(chapter_steps[run.key], reverse=True):
+        where = np.flatnonzero(runs[env_id]["steps"] == step)
+        if len(where) and np.isfinite(committed[where[0]]):
+            replayed = evaluate(agent, make_env(env_id), run.eval_episodes, seed=seed + 10_000 + step).mean()
+            if abs(replayed - committed[where[0]]) <= 0.006:
+                return step
+            print(f"{env_id} seed {seed}: its exported actor gives {replayed:,.2f} on the evaluation at {step:,} "
+                  f"steps, where the run committed {committed[where[0]]:,.2f}: the file is not that run's policy there")
+    return None
+
+
+shown = {}  # env_id -> (seed, step, actor file): the policy each robot's row and animation show
+for (env_id, seed), actor_path in exported.items():  # sorted by robot, then seed
+    if env_id not in shown and env_id in runs and seed in runs[env_id]["seeds"]:
+        step = step_reproduced(env_id, seed, actor_path)
+        if step is not None:
+            shown[env_id] = (seed, step, actor_path)
 n_frames, every = (3, 4) if QUICK else (5, 8)
 fig, axes = plt.subplots(4, n_frames, figsize=(2.6 * n_frames, 2.3 * 4), squeeze=False)
 for row, env_id in enumerate(ROBOTS[:4]):
-    actors = sorted(mujoco_results.glob(f"{env_id}_seed*_actor.pt"))
-    if actors:
-        seed = int(actors[0].name.split("_seed")[1].split("_")[0])
-        meta = next(m for m in runs[env_id]["meta"] if m["seed"] == seed)
-        at = meta["steps_done"] if meta["finished"] else 100_000  # exported at the end of the 100k experiment
-        agent, label = SAC.load_actor(actors[0]), f"trained, seed {seed}, {at:,} steps"
+    if env_id in shown:
+        seed, step, actor_path = shown[env_id]
+        agent, label = SAC.load_actor(actor_path), f"trained, seed {seed}, {step:,} steps"
     else:
-        agent, label = SAC.for_env(make_env(env_id), SACConfig(buffer_size=1000)), "untrained (no exported actor yet)"
+        agent = SAC.for_env(make_env(env_id), SACConfig(buffer_size=1000))
+        label = "untrained (no checked exported actor)"
     frames = filmstrip(agent, env_id, n_frames=n_frames, every=every)
     for i, ax in enumerate(axes[row]):
         ax.set(xticks=[], yticks=[])
@@ -506,18 +597,17 @@ plt.show()
 # %%
 from softac.book import policy_animation, show_animations
 
-animations, not_exported = {}, []
-for env_id in ROBOTS:
-    actors = sorted(mujoco_results.glob(f"{env_id}_seed*_actor.pt"))
-    if not actors:
-        not_exported.append(env_id)
-        continue
-    seed = int(actors[0].name.split("_seed")[1].split("_")[0])
-    gif = policy_animation(SAC.load_actor(actors[0]), env_id, f"runs/animations/{env_id}_seed{seed}.gif",
+animations = {}
+for env_id, (seed, step, actor_path) in shown.items():
+    gif = policy_animation(SAC.load_actor(actor_path), env_id, f"runs/animations/{env_id}_seed{seed}.gif",
                            seconds=0.5 if QUICK else 5.0, size=(180, 240))
     assert gif.stat().st_size > 0
-    animations[f"{env_id}, seed {seed}"] = gif
-print("no exported actor yet:", ", ".join(not_exported) or "none")
+    animations[f"{env_id}, seed {seed}, {step:,} steps"] = gif
+exports = {item.run.env_id for item in plan.items if item.chapter == 5 and item.run.export_actor}
+for env_id in ROBOTS:
+    if env_id not in shown:
+        print(f"{env_id}: " + ("no exported actor that replays its run's evaluation yet" if env_id in exports
+                               else "its experiment does not export an actor"))
 show_animations(animations, width=320)
 
 # %% [markdown]
@@ -528,16 +618,21 @@ show_animations(animations, width=320)
 #   runs on each of them. "One configuration for every robot" is a claim this chapter checks on the robots with
 #   committed runs, not on the others.
 # * Every seed, softac's or SB3's, that has reached 100k steps scores above the best of five uniformly random
-#   episodes on its robot (asserted with the curves): on each robot with such a seed, the learner learns something.
-#   How well, and how reliably, is what the statistics are for.
+#   episodes on its robot (asserted with the curves). That much is learned on each robot with such a seed; whether
+#   it beats standing still with zero torque, the stronger baseline on a robot paid for staying healthy, is printed
+#   with the curves, robot by robot, and where a seed does not, 100k steps of this configuration have not yet learned
+#   to beat doing nothing there. How well, and how reliably, is what the statistics are for.
+# * A robot's seeds are pooled although some took the fused update and some `SAC.update` (listed with the table of
+#   runs): a test pins the two to the same step on the same batch and noise, up to rounding, so they are one
+#   algorithm. They are not one trajectory: a rounding difference grows over 100k steps like any other, so the same
+#   seed run by the other update is another draw from the same distribution, not a repeat.
 # * Every interval above is a bootstrap over at most three seeds (the plan's), and with up to four seeds the 95%
 #   interval is the whole worst-to-best range, which for three seeds straddles the median of the distribution they
 #   come from only 75% of the time. It says where these seeds fell, not where a fourth would: an interval that
 #   contains a published mark is consistent with it, and one that misses it is a gap under other conditions (Spinning
 #   Up's fixed temperature, v3 robots, a smoothed curve, ~ values read off plots), not a ranking. The robot whose
-#   interval is widest
-#   relative to its IQM (printed above) decides least. Three seeds decide little on any robot, Hopper included:
-#   with three seeds its interval above is the whole range of its seeds.
+#   interval is widest relative to its IQM (printed above) decides least. Three seeds decide little on any robot,
+#   Hopper included: with three seeds its interval above is the whole range of its seeds.
 # * softac and SB3 run the same algorithm with the same hyperparameters and evaluation; where both have committed
 #   seeds, the rank test's p-value says how far the seeds go (with three each, never below 0.10), so no ordering of
 #   the two is claimed from three seeds each.
@@ -548,7 +643,8 @@ show_animations(animations, width=320)
 #
 # ## Exercises
 #
-# `exercises/ch05_mujoco.py` has five functions to write; grade them with
+# `exercises/ch05_mujoco.py` has six functions to write, five exercises (the rescale and its inverse are graded as
+# one); grade them with
 #
 # ```
 # softac grade ch05
@@ -561,8 +657,8 @@ show_animations(animations, width=320)
 #    `scipy.stats.trim_mean(x, 0.25)`.
 # 2. `hopper_terminated`: from the observation that Hopper-v5 returns, decide whether the episode terminated. The
 #    grader replays random-action episodes of the real environment and compares with its `terminated` flag (leaving
-#    out the steps where a true velocity passed 100, which the clipped observation cannot show), then probes each
-#    bound on and near it.
+#    out the steps where a true velocity passed 100, which the clipped observation cannot show), then probes the
+#    bounds, exactly on them (every bound is strict) and near them.
 # 3. `hopper_target`: the critic's target for one Hopper transition. The episode may also have been truncated by the
 #    time limit at that step: does that change the target?
 # 4. `to_env_action` and `to_normalised_action`: the rescale between $y \in [-1, 1]^d$ and a box $[\text{low},
