@@ -451,7 +451,9 @@ for name, results in (("softac", runs), ("SB3", sb3)):
 # with the published mark at that step, and, where SB3 has run, softac's seeds with SB3's through an exact two-sided
 # Mann-Whitney rank test (with three seeds each, the smallest p-value it can give is $2/\binom{6}{3} = 0.10$: of the
 # 20 equally likely ways to split six ranks into two sets of three, only the two complete separations are as extreme).
-# Humanoid, which has no Spinning Up mark, gets its sentence too.
+# Humanoid, which has no Spinning Up mark, gets its sentence too. Where a learner's seeds at 100k score no more than
+# standing still with zero torque (the curves above), the sentence says so: a published mark inside the interval then
+# says only that the source was there too, not that either learned to beat doing nothing.
 
 # %%
 smallest_p = mannwhitneyu([0.0, 1.0, 2.0], [3.0, 4.0, 5.0], alternative="two-sided", method="exact").pvalue
@@ -464,7 +466,12 @@ for env_id in ROBOTS:
             continue
         ours = statistics_at(runs[env_id], step) if env_id in runs else None
         theirs = statistics_at(sb3[env_id], step) if env_id in sb3 else None
-        print(what_the_numbers_support(env_id, step, ours, theirs, mark), end="\n\n")
+        text = what_the_numbers_support(env_id, step, ours, theirs, mark)
+        for name, below_on, below, n in below_standing if step == 100_000 else []:
+            if below_on == env_id:
+                text += (f" {below} of {name}'s {n} seeds here score no more than the best zero-torque episode "
+                         f"({max(zero_returns[env_id]):,.0f}): those seeds have not yet beaten standing still.")
+        print(text, end="\n\n")
 widths = {env_id: (s.iqm_interval[1] - s.iqm_interval[0]) / abs(s.iqm) for env_id, run in runs.items()
           if (s := statistics_at(run, 100_000)) is not None and s.iqm_interval is not None}
 if widths:
