@@ -879,7 +879,8 @@ class _Lane:
         if run.algo not in RESTARTS and learner.step_count != self.last_saved:
             self.files.save(learner.state_dict(), self.rows, meta)
             self.last_saved = learner.step_count
-        actor = _exported_actor(learner.agent.state_dict()) if run.export_actor and meta["finished"] else None
+        actor = (_exported_actor(learner.agent.state_dict(), learner.step_count)
+                 if run.export_actor and meta["finished"] else None)
         publish(run, self.rows, {k: v for k, v in meta.items() if k != "fingerprint"}, self.results_root, actor,
                 _episode_rows(learner.episodes) if run.log_episodes else None)
         self.meta = meta
@@ -973,11 +974,12 @@ def _episode_rows(episodes: list[dict]) -> list[dict]:
     return [{c: round(e[c], 3) if c == "return" else e.get(c, "") for c in columns} for e in episodes]
 
 
-def _exported_actor(agent_state: dict) -> dict:
+def _exported_actor(agent_state: dict, steps: int) -> dict:
     """The small file the chapters' pictures load with ``SAC.load_actor`` (``baselines.load_policy`` for another
-    learner, by its "algo"): config, bounds and actor weights."""
-    return {k: agent_state[k] for k in ("algo", "config", "obs_dim", "action_low", "action_high", "actor")
-            if k in agent_state}
+    learner, by its "algo"): config, bounds and actor weights, and the environment steps it was trained for (one
+    file per run: a run that an experiment extends replaces its earlier actor)."""
+    return {**{k: agent_state[k] for k in ("algo", "config", "obs_dim", "action_low", "action_high", "actor")
+               if k in agent_state}, "steps_done": int(steps)}
 
 
 def publish_pending(plan: Plan, root: Path | None = None) -> list[str]:
@@ -998,7 +1000,8 @@ def publish_pending(plan: Plan, root: Path | None = None) -> list[str]:
             if saved is None or saved[2].get("fingerprint") != run.fingerprint():
                 continue
             trainer_state, rows, meta = saved
-            actor = _exported_actor(trainer_state["agent"]) if run.export_actor and meta["finished"] else None
+            actor = (_exported_actor(trainer_state["agent"], meta["steps_done"])
+                     if run.export_actor and meta["finished"] else None)
             if publish(run, rows, meta_without_fingerprint(meta), plan.results_root, actor):
                 published_now.append(run.key)
         finally:

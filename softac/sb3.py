@@ -7,7 +7,8 @@ hyperparameters of a ``SACConfig``. Each ``step()`` is one pass of the body of S
 random phase is over, so SB3 learns exactly as ``model.learn`` would; ``benchmarks/sb3_overhead.py`` measures the
 difference in speed.
 
-SB3 saves a model only by pickling, which the book never loads, so an SB3 run cannot be checkpointed: the queue
+SB3 saves its networks and optimisers as tensors, but its replay buffer and the rest of a model (settings,
+counters) only by pickling, which the book never loads, so an SB3 run cannot be checkpointed: the queue
 lists ``sb3-sac`` among the algorithms that restart (``softac.runs.RESTARTS``), and a stopped SB3 run starts over
 from step 0.
 """
@@ -69,7 +70,7 @@ def sb3_model(env_id: str, seed: int = 0, config: SACConfig = SACConfig(), capac
 class SB3Trainer:
     """``sb3_model`` advanced one environment step per ``step()``, with the interface the run queue drives."""
 
-    exact_resume = False  # SB3's state can be saved only by pickling: the queue restarts a stopped run
+    exact_resume = False  # SB3's whole state (its buffer above all) saves only by pickling: a stopped run restarts
 
     def __init__(self, env_id: str, seed: int = 0, config: SACConfig = SACConfig(), capacity: int | None = None):
         self.env_id, self.seed, self.config = env_id, seed, config
@@ -102,7 +103,7 @@ class SB3Trainer:
         return {"step_count": self.step_count}
 
     def load_state_dict(self, state: dict):
-        raise NotImplementedError("an SB3 run cannot resume from a checkpoint (SB3 saves only by pickling); the run "
+        raise NotImplementedError("an SB3 run cannot resume from a checkpoint (SB3 saves its replay buffer and settings only by pickling); the run "
                                   "queue restarts it from step 0")
 
 

@@ -88,7 +88,7 @@ def exported_actor(agent_class: type, env_id: str, **config) -> dict:
 
     small = {SAC: SACConfig, TD3: TD3Config}[agent_class](hidden=(16, 16), batch_size=32, buffer_size=100, **config)
     agent = agent_class.for_env(make_env(env_id), small, seed=0)
-    return runs._exported_actor(agent.state_dict())
+    return runs._exported_actor(agent.state_dict(), 0)
 
 
 def run_chapter(chapter: Path, monkeypatch, results_root: Path) -> str:
