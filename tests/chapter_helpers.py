@@ -63,11 +63,14 @@ def config_entry(config) -> dict:
 
 
 def publish_made_up_run(plan: runs.Plan, experiment: str, seed: int, steps_done: int, rows: list[dict],
-                        actor: dict | None = None, episodes: list[dict] | None = None):
+                        actor: dict | None = None, episodes: list[dict] | None = None, env_id: str | None = None):
     """Publish a made-up run of ``experiment``'s ``seed`` by the run queue's own writer: the evaluation ``rows``,
     metadata as a worker writes it after ``steps_done`` steps of the planned ones, and optionally an exported
-    ``actor`` and the training ``episodes`` (dicts with step, return, length, terminated and maybe success)."""
-    item = next(i for i in plan.items_of(experiment) if i.run.seed == seed)
+    ``actor`` and the training ``episodes`` (dicts with step, return, length, terminated and maybe success).
+    ``env_id``: which robot's run, needed where the experiment has several (else the first one's would be published)."""
+    items = [i for i in plan.items_of(experiment) if i.run.seed == seed and env_id in (None, i.run.env_id)]
+    assert len(items) == 1, f"{experiment} seed {seed} names {len(items)} runs: give the env_id of one"
+    item = items[0]
     run = item.run
     config = runs.ALGORITHMS[run.algo].config_class().from_dict(run.overrides)
     meta = {"env_id": run.env_id, "seed": seed, "algo": run.algo, "run": run.key, "steps_target": item.steps,

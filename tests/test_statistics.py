@@ -330,3 +330,105 @@ def test_the_rank_test_is_scipys_exact_mann_whitney_without_ties_and_stays_exact
     # ties (two learners that both never succeed): every split of the pooled seeds is at least as extreme
     assert rank_test_p([0.0, 0.0, 3.0], [0.0, 0.0, 0.0]) == pytest.approx(1.0)
     assert mannwhitneyu([0.0, 0.0, 3.0], [0.0, 0.0, 0.0], method="exact").pvalue < 0.75  # what SciPy's exact gives
+
+
+# ---- what a rerun costs: priced by the finished runs of the same algorithm, robot and configuration
+PLAN_COST = """
+[[experiment]]
+name = "default"
+chapter = 5
+results = "default"
+envs = ["Pendulum-v1", "MountainCarContinuous-v0"]
+seeds = [0, 1]
+steps = 2000
+
+[[experiment]]
+name = "one-critic"
+chapter = 5
+results = "one_critic"
+envs = ["Pendulum-v1"]
+seeds = [0]
+steps = 2000
+config = { n_critics = 1 }
+
+[[experiment]]
+name = "td3"
+chapter = 6
+algo = "td3"
+results = "td3"
+envs = ["Pendulum-v1"]
+seeds = [0]
+steps = 1000
+"""
+CHAPTER_5_RUNS = {"default/Pendulum-v1_seed0", "default/Pendulum-v1_seed1", "default/MountainCarContinuous-v0_seed0",
+                  "default/MountainCarContinuous-v0_seed1", "one_critic/Pendulum-v1_seed0"}
+
+
+def _cost_plan(tmp_path):
+    from softac import runs
+
+    (tmp_path / "plan.toml").write_text(PLAN_COST)
+    return runs.load_plan(tmp_path / "plan.toml", tmp_path / "results")
+
+
+def _publish_at_rate(plan, experiment, env_id, seed, steps_done, core_hours_per_step):
+    """A made-up run published by the queue's own writer (chapter_helpers.publish_made_up_run), its CPU time then set
+    to ``core_hours_per_step`` a step (the writer's made-up metadata gives every run the same rate, which could not
+    tell the runs apart)."""
+    from chapter_helpers import publish_made_up_run
+
+    rows = [{"step": steps_done, "return_mean": -200.0, "return_std": 1.0, "return_min": -200.0, "return_max": -200.0,
+             "wall_time_s": 1.0}]
+    publish_made_up_run(plan, experiment, seed, steps_done, rows, env_id=env_id)
+    key = next(i.run.key for i in plan.items_of(experiment) if (i.run.env_id, i.run.seed) == (env_id, seed))
+    path = plan.results_root / f"{key}.json"
+    path.write_text(json.dumps(json.loads(path.read_text()) | {"cpu_time_s": core_hours_per_step * steps_done * 3600}))
+
+
+def test_rerun_cost_prices_a_run_by_the_finished_runs_of_its_own_algorithm_robot_and_configuration(tmp_path):
+    """Core-hours per step: the default configuration's Pendulum seeds 1e-3 and 3e-3 (median 2e-3: 4.0 core-hours at
+    2,000 steps), the one-critic variant on the same robot 1e-4, TD3 there 2e-4 (chapter 6). Wrong answers it catches:
+    the variant priced in with the default (grouped by algorithm and robot only: median 1e-3, 2.0 core-hours), TD3 as
+    well (by robot only: median 6e-4, 1.2), the default's runs in the variant's price, an unfinished run measuring
+    its robot, a run of another chapter listed, measured_by naming other runs than those of the median."""
+    plan = _cost_plan(tmp_path)
+    _publish_at_rate(plan, "default", "Pendulum-v1", 0, 2000, 1e-3)
+    _publish_at_rate(plan, "default", "Pendulum-v1", 1, 2000, 3e-3)
+    _publish_at_rate(plan, "one-critic", "Pendulum-v1", 0, 2000, 1e-4)
+    _publish_at_rate(plan, "td3", "Pendulum-v1", 0, 1000, 2e-4)
+    _publish_at_rate(plan, "default", "MountainCarContinuous-v0", 0, 500, 1.0)  # stopped at 500 of 2,000: unfinished
+    cost = {row["run"]: row for row in rerun_cost(plan, chapter=5)}
+    assert set(cost) == CHAPTER_5_RUNS  # chapter 6's TD3 run is not one to rerun for chapter 5
+    for seed in (0, 1):  # each seed at its configuration's median, not at its own rate
+        row = cost[f"default/Pendulum-v1_seed{seed}"]
+        assert row["core_hours"] == pytest.approx(4.0) and row["measured"] and row["steps"] == 2000
+        assert row["measured_by"] == ["default/Pendulum-v1_seed0", "default/Pendulum-v1_seed1"]
+    variant = cost["one_critic/Pendulum-v1_seed0"]
+    assert variant["core_hours"] == pytest.approx(0.2) and variant["measured"]
+    assert variant["measured_by"] == ["one_critic/Pendulum-v1_seed0"]
+    # MountainCar has no finished run (its seed 0 stopped early): estimated from every finished run, TD3's and the
+    # variant's included, median of 1e-4, 2e-4, 1e-3, 3e-3 = 6e-4 a step (with the stopped run's rate: 2,000)
+    for seed in (0, 1):
+        row = cost[f"default/MountainCarContinuous-v0_seed{seed}"]
+        assert row["core_hours"] == pytest.approx(1.2) and not row["measured"]
+        assert row["measured_by"] == ["default/Pendulum-v1_seed0", "default/Pendulum-v1_seed1",
+                                      "one_critic/Pendulum-v1_seed0", "td3/Pendulum-v1_seed0"]
+
+
+def test_rerun_cost_without_a_finished_run_of_the_configuration_is_an_estimate_and_without_any_unknown(tmp_path):
+    """Nothing finished: every price is None (unknown), not 0 and not a stopped run's rate. Then only the one-critic
+    variant has finished on Pendulum: the default configuration there is an estimate from it (``measured`` False),
+    not measured by it, which grouping by algorithm and robot alone would claim."""
+    plan = _cost_plan(tmp_path)
+    assert [row["core_hours"] for row in rerun_cost(plan, chapter=5)] == [None] * 5
+    _publish_at_rate(plan, "default", "Pendulum-v1", 0, 500, 1e-3)  # stopped at 500 of 2,000 steps
+    unknown = rerun_cost(plan, chapter=5)
+    assert {row["run"] for row in unknown} == CHAPTER_5_RUNS
+    assert all(row["core_hours"] is None and not row["measured"] and row["measured_by"] == [] for row in unknown)
+    _publish_at_rate(plan, "one-critic", "Pendulum-v1", 0, 2000, 1e-4)
+    cost = {row["run"]: row for row in rerun_cost(plan, chapter=5)}
+    for seed in (0, 1):
+        row = cost[f"default/Pendulum-v1_seed{seed}"]
+        assert row["core_hours"] == pytest.approx(0.2) and not row["measured"]
+        assert row["measured_by"] == ["one_critic/Pendulum-v1_seed0"]
+    assert cost["one_critic/Pendulum-v1_seed0"]["measured"]
