@@ -534,9 +534,10 @@ else:
 #
 # MuJoCo renders offscreen through EGL (`MUJOCO_GL=egl`), no display needed. The run queue exports a small actor file
 # (`<env>_seed<k>_actor.pt`: configuration, bounds, actor weights, loaded with `weights_only=True`) when a run
-# finishes the step count it is being trained to, where an experiment asks for one (the 100k runs). The file holds no
-# step count, and a run trained straight to 300k, or rerun from scratch, leaves an older run's file in place until it
-# finishes; so before a policy is shown it is checked to be the one its label names. The claim that could fail:
+# finishes the step count it is being trained to, where an experiment asks for one (the 100k runs). Files exported
+# before the queue recorded it hold no step count (newer ones have `steps_done`), and a run trained straight to 300k,
+# or rerun from scratch, leaves an older run's file in place until it finishes; so before a policy is shown it is
+# checked to be the one its label names, whatever the file says. The claim that could fail:
 # replaying the run's evaluation at that step (its 10 episodes, seeded `seed + 10000 + step`) with the exported actor
 # gives exactly the committed return (which the CSV rounds to 0.01). Each robot's row shows the lowest seed whose
 # actor passes, at the largest step count of the plan it passes at; an actor that passes at none is reported and not

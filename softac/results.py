@@ -260,9 +260,17 @@ def core_hours(meta: dict) -> float:
     return float(meta["wall_time_s"]) * int(meta.get("threads", 1)) / 3600
 
 
+def _cost_group(run) -> tuple:
+    """Runs that cost alike per step: one algorithm, robot and configuration, with the same diagnostics (each
+    adds evaluation episodes of its own to every row)."""
+    from softac.runs import DIAGNOSTICS
+
+    return (run.algo, run.env_id, run.config, *(bool(getattr(run, option)) for option in sorted(DIAGNOSTICS)))
+
+
 def rerun_cost(plan, chapter: int) -> list[dict]:
     """What rerunning every run a chapter cites costs, each at the largest step count the plan needs of it:
-    core-hours per step measured by the finished runs of the same algorithm, robot and configuration
+    core-hours per step measured by the finished runs of the same algorithm, robot and configuration (and diagnostics)
     (``measured``), else by every finished run (an estimate, ``measured`` False; None if nothing has finished).
     ``measured_by``: the keys of the runs whose median it is (a variant with other settings, say one critic,
     costs differently per step, so it is not one of them)."""
@@ -272,11 +280,11 @@ def rerun_cost(plan, chapter: int) -> list[dict]:
     for key, run in plan.runs.items():
         meta = published_meta(run, plan.results_root)
         if meta is not None and meta.get("finished") and meta.get("steps_done"):
-            per_step.setdefault((run.algo, run.env_id, run.config), {})[key] = core_hours(meta) / meta["steps_done"]
+            per_step.setdefault(_cost_group(run), {})[key] = core_hours(meta) / meta["steps_done"]
     every = {key: cost for costs in per_step.values() for key, cost in costs.items()}
     rows = []
     for run in {item.run.key: item.run for item in plan.items if item.chapter == chapter}.values():
-        own = per_step.get((run.algo, run.env_id, run.config), {})
+        own = per_step.get(_cost_group(run), {})
         basis = own or every
         cost = float(np.median(list(basis.values()))) if basis else None
         rows.append({"run": run.key, "algo": run.algo, "env_id": run.env_id, "steps": run.steps,
