@@ -31,7 +31,8 @@ draws, from generators of the same kind, in the same order, without changing the
   * its random warm-up actions and its environment from its own environment's generators, seeded as Trainer seeds
     them.
 Only the arithmetic differs (batched products instead of single ones), and on the CPU at one thread not in a bit:
-learner i's run is the single Trainer's exactly, at SACConfig's full sizes too (tests/test_runs_pack.py), because
+learner i's run is the single Trainer's exactly, at SACConfig's full sizes too (tests/test_runs_pack.py, on a machine
+whose BLAS computes each matrix of a batched product as it computes it alone, as the AMD EPYC here does), because
 every elementwise kernel that a stacked tensor would split into a vector body and a tail at other entries than
 a single learner's tensor (Adam, Polyak) is handed each learner's slice as a tensor of its own. So the run queue
 can pack runs into one process (``softac runs work --pack S``) without changing any of them.

@@ -46,6 +46,33 @@ HOPPER = f"""
     """
 
 
+def _batched_products_round_as_single_ones() -> bool:
+    """Whether this machine's BLAS computes each matrix of a batched product as the same product alone or in a
+    batch of another size (the shapes of the updates' products, at SACConfig's sizes, one thread). Where it does
+    not, a packed learner cannot be bit-identical to its single run (its products are batched with other
+    learners'), and the exact tests below are skipped with that reason rather than failed."""
+    generator = torch.Generator().manual_seed(0)
+    h, w = torch.randn(6, 256, 256, generator=generator), torch.randn(6, 256, 256, generator=generator)
+    x, w0 = torch.randn(6, 256, 23, generator=generator), torch.randn(6, 23, 256, generator=generator)
+    actor_in, actor_w = torch.randn(3, 512, 256, generator=generator), torch.randn(3, 12, 256, generator=generator)
+    bias = torch.randn(3, 1, 12, generator=generator)
+    pairs = [(torch.bmm(h, w)[:2], torch.bmm(h[:2], w[:2])),
+             (torch.bmm(h.transpose(1, 2), w)[:2], torch.bmm(h[:2].transpose(1, 2), w[:2])),
+             (torch.bmm(h, w.transpose(1, 2))[:2], torch.bmm(h[:2], w[:2].transpose(1, 2))),
+             (torch.bmm(x, w0)[:2], torch.bmm(x[:2], w0[:2])),
+             (torch.baddbmm(bias, actor_in, actor_w.transpose(1, 2))[0],
+              torch.addmm(bias[0, 0], actor_in[0], actor_w[0].t())),
+             (torch.bmm(actor_in.transpose(1, 2), actor_in)[0], torch.mm(actor_in[0].t(), actor_in[0]))]
+    return all(torch.equal(a, b) for a, b in pairs)
+
+
+@pytest.fixture
+def exact_blas(one_thread):
+    if not _batched_products_round_as_single_ones():
+        pytest.skip("this machine's BLAS rounds a matrix of a batched product by the batch it is in: packed runs "
+                    "are the same algorithm here, but not bit for bit their runs alone")
+
+
 @pytest.fixture(autouse=True)
 def one_thread():
     threads = torch.get_num_threads()
@@ -54,7 +81,7 @@ def one_thread():
     torch.set_num_threads(threads)
 
 
-def test_packed_runs_give_each_run_exactly_its_results_alone_and_resume_alone_or_packed(tmp_path):
+def test_packed_runs_give_each_run_exactly_its_results_alone_and_resume_alone_or_packed(tmp_path, exact_blas):
     """Hopper-v5 (a 3-D action: the actor's last bias has 6 entries, which a stacked Adam would round otherwise;
     episodes of tens of steps, so the episode log has many), SACConfig's sizes, seeds 0-2 to 450 steps (250 learning). Alone: each run by work_on. Packed: the
     three by work_on_pack, stopped at step 250 (mid-episode, learning), then seed 0 resumed alone and seeds 1, 2
@@ -114,7 +141,7 @@ def _steps_equal(S: int, steps: int, config: SACConfig = SACConfig(), obs_dim: i
 SMALL = SACConfig(hidden=(32, 32), batch_size=64)
 
 
-def test_a_multi_seed_step_rounds_each_learner_as_its_single_fused_step_does(monkeypatch):
+def test_a_multi_seed_step_rounds_each_learner_as_its_single_fused_step_does(monkeypatch, exact_blas):
     """3 learners: 30 full-size updates (17 inputs, 6-D actions) and 300 small ones (7-D actions: the actor's last
     bias has 14 entries, 6 of them past the last full 8-wide vector) are bit-equal to 3 single fused updates each.
     Named wrong answer: one Adam step over the stacked tensors. Then each learner's slice is not a tensor of its
