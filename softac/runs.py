@@ -947,8 +947,8 @@ def work_on_pack(runs: list[Run], target: int, stop: Stop, results_root: Path = 
     from softac.multiseed import MultiSeedTrainer
     from softac.sac import SACConfig
 
-    keys = {pack_key(run) for run in runs}
-    if len(keys) != 1 or None in keys or len({run.seed for run in runs}) != len(runs):
+    groups = {pack_key(run) for run in runs}
+    if len(groups) != 1 or None in groups or len({run.seed for run in runs}) != len(runs):
         raise ValueError(f"runs packed together must differ only in their seeds: {[run.key for run in runs]}")
     files = [RunFiles(run, root) for run in runs]
     saved = [f.load() for f in files]
