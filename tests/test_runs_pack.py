@@ -108,7 +108,7 @@ def test_packed_runs_give_each_run_exactly_its_results_alone_and_resume_alone_or
         assert episodes[0].read_text() == episodes[1].read_text() and len(episodes[0].read_text().splitlines()) > 1
         assert same_weights(final_weights(root, key), final_weights(tmp_path / "runs_alone", key)), key
     published = json.loads((packed.results_root / f"{keys[1]}.json").read_text())
-    assert published["packed_with"] == [keys[2]] and published["core_hours"] > 0
+    assert published["packed_with"] == [keys[2]] and published["cpu_time_s"] > 0  # core_hours rounds to 0 here
 
 
 def _steps_equal(S: int, steps: int, config: SACConfig = SACConfig(), obs_dim: int = 17, act_dim: int = 6) -> bool:
