@@ -58,13 +58,19 @@ def sb3_model(env_id: str, seed: int = 0, config: SACConfig = SACConfig(), capac
         from stable_baselines3 import SAC as SB3SAC
     except ImportError:
         raise ImportError("the sb3-sac runs need Stable-Baselines3: pip install -e '.[bench]'") from None
+    from stable_baselines3.common.logger import Logger
+
     buffer_size = config.buffer_size if capacity is None else min(config.buffer_size, capacity)
-    return SB3SAC(
+    model = SB3SAC(
         "MlpPolicy", make_env(env_id), learning_rate=config.lr, buffer_size=buffer_size,
         learning_starts=config.random_steps, batch_size=config.batch_size, tau=config.tau, gamma=config.gamma,
         train_freq=1, gradient_steps=config.updates_per_step, ent_coef=f"auto_{config.init_alpha}",
         target_entropy="auto" if config.target_entropy is None else config.target_entropy,
         policy_kwargs=dict(net_arch=list(config.hidden), n_critics=config.n_critics), seed=seed, device="cpu")
+    # SB3's default logger at verbose 0 writes nothing but makes an empty folder in the temp dir on every learn();
+    # the same silent logger without the folder (it touches no random state, so runs are unchanged)
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 class SB3Trainer:

@@ -60,6 +60,25 @@ def test_the_adapter_learns_exactly_as_sb3s_own_learn():
 
 
 @needs_sb3
+def test_sb3_models_make_no_logger_folder_in_the_temp_dir(tmp_path, monkeypatch):
+    """SB3's default logger makes an empty SB3-<date> folder in the temp dir on every learn() (hundreds of them
+    after a day of runs and tests); softac's models log to nowhere instead."""
+    import tempfile
+
+    from softac.sb3 import SB3Trainer, sb3_model
+    from stable_baselines3 import SAC as SB3SAC
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    config = SACConfig(hidden=(16, 16), random_steps=10, batch_size=8, buffer_size=100)
+    SB3Trainer("Pendulum-v1", seed=0, config=config, capacity=50).step()
+    sb3_model("Pendulum-v1", seed=0, config=config, capacity=50).learn(20)
+    assert list(tmp_path.iterdir()) == []
+    SB3SAC("MlpPolicy", "Pendulum-v1", buffer_size=100, learning_starts=10, device="cpu").learn(20)  # the default
+    assert [p.name[:4] for p in tmp_path.iterdir()] == ["SB3-"]  # the test can see such a folder
+
+
+@needs_sb3
 def test_a_tiny_sb3_run_through_the_queue_produces_rows(tmp_path):
     plan = runs.load_plan(write_plan(tmp_path), tmp_path / "results")
     run = plan.runs["tiny_sb3/Pendulum-v1_seed0"]
