@@ -346,10 +346,9 @@ class ExperimentState:
 
 def experiment_state(plan, name: str) -> ExperimentState:
     """Where each run of experiment ``name`` stands in the committed results, and the core-hours its unfinished
-    runs still need, priced as ``softac runs status`` prices them but from the committed metadata only (status
-    also reads this machine's checkpoints): a run's own rate, else the median rate of its algorithm on its robot,
-    else (a guess) of any algorithm on its robot, else of every run."""
-    from softac.runs import published_meta
+    runs still need, priced as ``softac runs status`` prices them (``runs.price_per_step``) but from the committed
+    metadata only (status also reads this machine's checkpoints)."""
+    from softac.runs import price_per_step, published_meta
 
     metas = {key: published_meta(run, plan.results_root) for key, run in plan.runs.items()}
     costs: dict[tuple[str, str], list[float]] = {}
@@ -357,7 +356,6 @@ def experiment_state(plan, name: str) -> ExperimentState:
         cost = _seconds_per_step(metas[key]) if metas[key] else None
         if cost is not None:
             costs.setdefault((run.algo, run.env_id), []).append(cost)
-    every = [c for values in costs.values() for c in values]
     items = plan.items_of(name)
     results = plan.results(name)
     committed: dict[str, dict[int, int]] = {}
@@ -371,12 +369,9 @@ def experiment_state(plan, name: str) -> ExperimentState:
         committed.setdefault(run.env_id, {})[run.seed] = step
         if step >= item.steps:
             continue
-        same = costs.get((run.algo, run.env_id))
-        same_env = [c for (_, env_id), values in costs.items() if env_id == run.env_id for c in values]
-        cost = (_seconds_per_step(metas[run.key]) if metas[run.key] else None) or (
-            float(np.median(same)) if same else None)
-        if cost is None and every:
-            cost, guessed = float(np.median(same_env or every)), True
+        cost, guess = price_per_step(run.algo, run.env_id,
+                                     _seconds_per_step(metas[run.key]) if metas[run.key] else None, costs)
+        guessed = guessed or guess
         if cost is None or left is None:
             left = None
         else:

@@ -590,6 +590,27 @@ UNMEASURED_STEPS_PER_S = 20.0
 ASSUMED_STEPS_PER_CPU_S = {"ppo": 2000.0}
 
 
+def price_per_step(algo: str, env_id: str, own: float | None,
+                   measured: dict[tuple[str, str], list[float]]) -> tuple[float | None, bool]:
+    """CPU-seconds per environment step of a run of ``algo`` on ``env_id``, and whether that is a guess ('~' in
+    ``softac runs status``): the run's own cost (``own``), else the median of its algorithm's runs on the same
+    robot; failing both, a guess: the algorithm's assumed rate (ASSUMED_STEPS_PER_CPU_S), else the median of any
+    algorithm on the same robot, else of every run (an algorithm's cost per step can differ 10x: PPO). None: no
+    run measured anywhere. ``measured``: (algo, env_id) -> each measured run's CPU-seconds per step. The status
+    table and chapters' ``results.experiment_state`` both price with it, so the two never disagree."""
+    if own:
+        return own, False
+    if measured.get((algo, env_id)):
+        return float(np.median(measured[algo, env_id])), False
+    if algo in ASSUMED_STEPS_PER_CPU_S:
+        return 1.0 / ASSUMED_STEPS_PER_CPU_S[algo], True
+    same_env = [c for (_, env), costs in measured.items() if env == env_id for c in costs]
+    every = [c for costs in measured.values() for c in costs]
+    if same_env or every:
+        return float(np.median(same_env or every)), True
+    return None, False
+
+
 def _check_time_to_finish(run: Run, target: int, stop: "Stop", results_root: Path):
     """For a run that cannot resume: raise RunSkipped if, at the steps/s measured for this algorithm and robot,
     it would not reach ``target`` before the deadline (work stopped by the deadline would be thrown away)."""
@@ -1062,11 +1083,10 @@ def _order(plan: Plan, progress: dict[str, dict]) -> list[Item]:
 
 def status_table(plan: Plan, root: Path | None = None) -> str:
     progress = {key: run_progress(run, plan.results_root, root) for key, run in plan.runs.items()}
-    rates: dict[tuple[str, str], list[float]] = {}  # (algo, env) -> measured steps per CPU-second
+    costs: dict[tuple[str, str], list[float]] = {}  # (algo, env) -> measured CPU-seconds per step
     for key, run in plan.runs.items():
         if progress[key]["steps_per_s"]:
-            rates.setdefault((run.algo, run.env_id), []).append(progress[key]["steps_per_s"])
-    every_rate = [r for values in rates.values() for r in values]
+            costs.setdefault((run.algo, run.env_id), []).append(1.0 / progress[key]["steps_per_s"])
     name_width = max([22] + [len(item.experiment) for item in plan.items])
     run_width = max([34] + [len(item.run.key) for item in plan.items])
     header = (f"{'experiment':<{name_width}} {'run':<{run_width}} {'steps done / target':>21} {'state':<9} "
@@ -1076,15 +1096,9 @@ def status_table(plan: Plan, root: Path | None = None) -> str:
         p = progress[item.run.key]
         done = min(p["steps_done"], item.steps)
         finished = p["steps_done"] >= item.steps
-        # this run's own rate, else the median of its algorithm's on the same robot; failing both a guess ('~'):
-        # the same robot under any algorithm, else every run's (an algorithm's cost per step can differ 10x: PPO)
-        same_env = [r for (algo, env), values in rates.items() if env == item.run.env_id for r in values]
-        rate = p["steps_per_s"] or (np.median(rates[item.run.algo, item.run.env_id])
-                                    if (item.run.algo, item.run.env_id) in rates else None)
-        guess = rate is None and (every_rate or item.run.algo in ASSUMED_STEPS_PER_CPU_S)
-        rate = rate or ASSUMED_STEPS_PER_CPU_S.get(item.run.algo)
-        rate = rate or (np.median(same_env) if same_env else None)
-        rate = rate or (np.median(every_rate) if every_rate else None)
+        cost, guess = price_per_step(item.run.algo, item.run.env_id,
+                                     1.0 / p["steps_per_s"] if p["steps_per_s"] else None, costs)
+        rate = 1.0 / cost if cost else None
         spent = p["cpu_time_s"] * done / p["steps_done"] / 3600 if p["steps_done"] else 0.0
         begins = item.run.start_steps if item.run.start_from else 0  # a continuation trains from its source's steps
         left = (item.steps - max(done, begins)) / rate / 3600 if rate else float("nan")

@@ -240,6 +240,24 @@ def test_an_experiment_with_nothing_committed_is_not_run_yet_and_priced_from_oth
     assert sac.core_hours_left == pytest.approx(2 * 2000 / 3600) and not sac.guessed and "guess" not in sac.note()
 
 
+def test_an_unmeasured_ppo_experiment_is_priced_at_ppos_assumed_rate_as_the_status_table_prices_it(tmp_path):
+    """The chapters' cost lines and ``softac runs status`` price with one rule: PPO (2,000 steps per CPU-second
+    assumed) is not priced at SAC's rate, which made chapter 6 say 20.5 core-hours for PPO's 1M-step runs."""
+    from softac import runs
+    from softac.results import experiment_state
+
+    ppo = '\n[[experiment]]\nname = "ppo"\nchapter = 7\nalgo = "ppo"\nresults = "ppo"\nenvs = ["Pendulum-v1"]\n' \
+          'seeds = [0, 1, 2]\nsteps = 200_000\n'
+    (tmp_path / "plan.toml").write_text(PLAN_CH06 + ppo)
+    plan = runs.load_plan(tmp_path / "plan.toml", tmp_path / "results")
+    _publish(plan, "sac", 0, [1000, 2000], [-900, -300], learning_steps_per_cpu_s=1.0)  # SAC: 1 CPU-second a step
+    state = experiment_state(plan, "ppo")
+    hours = 3 * 200_000 / runs.ASSUMED_STEPS_PER_CPU_S["ppo"] / 3600
+    assert state.core_hours_left == pytest.approx(hours) and state.guessed  # not 3 x 200,000 s at SAC's rate
+    assert f"chapter 7: 0 of 3 runs finished, 0.0 core-hours spent, about {hours:.1f} core-hours left" in \
+        runs.status_table(plan, tmp_path / "runs")
+
+
 def test_a_partly_run_experiment_says_where_each_seed_stands_and_prices_what_is_left(tmp_path):
     from softac.results import experiment_state
 
