@@ -607,8 +607,9 @@ for name in ["ch05-robots-100k", *CH06]:
 # robots. The plan puts each learner on HalfCheetah-v5 (no termination) and Hopper-v5 (terminates when it falls) for
 # 100k environment steps, three seeds each, every one evaluated like SAC (10 deterministic episodes, every 5k steps;
 # PPO every 10k). SAC's runs are chapter 5's `ch05-robots-100k`. PPO also runs to 1M steps, because it is cheap per
-# step and known to need many more of them: that shows the sample-efficiency gap as a number of steps, not as a
-# verdict at one budget.
+# step and the SAC and TD3 papers' curves show it needing many more of them: the 1M runs say where it gets with ten
+# times the steps, a number of steps and not a verdict at one budget. Whether our runs repeat that picture is for the
+# committed seeds to say, below.
 #
 # **What would count as evidence.** At 100k steps, every seed of one learner above every seed of another, on both
 # robots. Even that is weak: the exact two-sided Mann-Whitney test over three seeds each cannot give less than
@@ -1253,8 +1254,10 @@ plt.show()
 #   copy moves by $\tau$ per update; PPO's objective is flat exactly where eq. (ppo-clip) says; GAE bootstraps a
 #   truncation and not a termination, and lets nothing flow across an episode's end. The unit tests
 #   (`tests/test_baselines.py`, `tests/test_ppo.py`) check the same pieces and more, and train each learner on a small
-#   task, with cheaper settings than the defaults for DDPG, TD3 and SAC v1: that each update can learn is tested; that
-#   the papers' defaults learn the robots within 100k steps is not, until the plan's runs are committed.
+#   task, with cheaper settings than the defaults for DDPG, TD3 and SAC v1: that each update can learn is tested; how
+#   the papers' defaults do on the robots is what the comparison's committed seeds say, and no more: the sentences
+#   under its table are generated from them, and where they say two learners' seeds overlap, nothing is ordered, even
+#   where the papers would lead one to expect an order.
 # * The comparison and the ablations say only what their committed seeds say, and the notes above list what has been
 #   run. An experiment marked "not run yet" supports nothing, in either direction: none of the papers' claims about
 #   which learner wins is repeated here until the plan's runs have been trained and committed.
