@@ -57,7 +57,7 @@
 # | terminations | $p_z \le 0.1$ ("the COM of the torso ... less than 0.1 m at Z-axis"), $p_y > 1$, $\varphi > 0.7854$ | the torso's centre-of-mass height (not $p_z$, which is 0 when standing, so that $p_z \le 0.1$ would end every episode at once) at or below 0.1 m, as the paper's $\le$ has it; $\lvert p_y \rvert > 1$ m and $\lvert\varphi\rvert > 0.7854$ rad, with absolute values (both sides fail alike) |
 # | success | not defined | reach $T_f$ without termination having moved the torso's centre of mass $x \ge 2$ m along the line (a mean 0.2 m/s) |
 # | total reward (Table 2) | not defined (the conclusion calls the same figure the "episode reward"; the abstract prints 384,752.8) | the sum of the returns of all training episodes: one episode of 400 steps could pay 384,752.98 only at about 960 a step, while the sum over 2,000 episodes is 192 an episode, the scale of eq. (9) (computed below) |
-# | joints | "roll joints" | all six turn about the lateral axis (they swing the legs in the walking direction) |
+# | joints | "roll joints" | all six turn about the lateral axis (they swing the legs in the walking direction), so roll and yaw are not actuated: the robot cannot shift its weight sideways, and on one foot (0.10 m wide, its inner edge 0.03 m off the line) it cannot stand still; every gait on one foot at a time is a dynamic one |
 # | the rest | not given | masses (2.5 kg in all), leg lengths, joint ranges, damping, foot boxes, the start noise: ours, in the docstring |
 #
 # The constants, read from the environment itself:
@@ -83,8 +83,8 @@ from softac.envs import BIPED_ID, biped, make_env
 from softac.envs.biped import OBSERVATION_LAYOUT, BipedEnv, success_rate
 from softac.plotting import plot_learning_curves
 from softac.results import (OUTCOME_FIELDS, PAPER_BIPED, PAPER_BIPED_EPISODES, biped_study_table, column_by_seed,
-                            episode_frames, experiment_state, filmstrip, outcome_statistics, plot_method_curves,
-                            rank_comparison, training_episodes, training_outcomes)
+                            episode_frames, experiment_state, filmstrip, outcome_statistics, rank_comparison,
+                            training_episodes, training_outcomes)
 from softac.runs import ALGORITHMS, load_plan
 from softac.sac import SACConfig
 from softac.train import Trainer
@@ -119,7 +119,7 @@ assert sum(s.stop - s.start for name, s in OBSERVATION_LAYOUT.items() if name !=
 #   it is walked (an instantaneous velocity could instead be earned by vibrating in place).
 # * $-3\,p_y^2$ keeps the robot on the line $y = 0$; $-50\,p_z^2$ keeps its torso at the standing height (a fall
 #   of 0.3 m costs 4.5 a step).
-# * $25\,T_s/T_f$ is paid every step the robot has not fallen: 25 over a full episode.
+# * $25\,T_s/T_f$ is paid on every step, the one on which the robot falls included: 25 over a full episode.
 # * $-0.02 \sum_i \tau_{i,t-1}^2$ charges the torque that acted over the step that ends at $t$ (the action passed to
 #   `step`), in normalised units: at most $0.02 \times 6 = 0.12$ a step.
 #
@@ -214,16 +214,18 @@ for label, policy in (("open-loop gait", open_loop_gait), ("PD controller plus a
 # %%
 def run_episode(policy, seed: int) -> dict:
     """One episode of softac/Biped-v0 under policy(obs) -> action: its return, the sum of each term, its length,
-    the torso's final x, how it ended and whether it succeeded."""
+    the torso's final x, how it ended, whether it succeeded, and at each step which feet touch the floor."""
     obs, info = env.reset(seed=seed)
-    terms, total, steps = Counter(), 0.0, 0
+    terms, total, steps, feet_down = Counter(), 0.0, 0, []
     while True:
         obs, reward, terminated, truncated, info = env.step(policy(obs))
         total, steps = total + reward, steps + 1
         terms.update({k[len("reward_"):]: v for k, v in info.items() if k.startswith("reward_")})
+        feet_down.append(obs[OBSERVATION_LAYOUT["F"]] > 0)  # [left, right]: a normal force, so a contact
         if terminated or truncated:
             return {"return": total, "terms": dict(terms), "length": steps, "x": info["x_position"],
-                    "ended_by": info["terminated_by"] or ("truncation",), "success": info["success"]}
+                    "ended_by": info["terminated_by"] or ("truncation",), "success": info["success"],
+                    "feet_down": np.array(feet_down)}
 
 
 steps_per_episode = env.spec.max_episode_steps
@@ -458,11 +460,12 @@ else:
 # **The design.** The run plan (`book/runs.toml`) has one experiment per learner, `ch08-biped-sac`,
 # `ch08-biped-ddpg` and `ch08-biped-td3`: each trains seeds 0, 1 and 2 for the same number of environment steps,
 # evaluates the deterministic policy every 5,000 steps on 10 episodes (their mean return and `success_rate`, the
-# share that succeed), logs every training episode, and exports its actor at the end. Each learner keeps its own
-# paper's defaults (chapter 6) except for the warm-up: all three start with 5,000 uniformly random steps, so that
-# they differ by their learning rule. The paper trained each learner for 2,000 episodes; a budget of episodes would
-# give a learner that falls early fewer steps of experience than one that stands, so the plan fixes the steps
-# instead, and the number of episodes is a result. The checks below read the plan:
+# share that succeed), logs every training episode, and exports its actor at the end. Each learner keeps its
+# defaults of chapter 6 (SAC's and DDPG's from their papers, TD3's from its authors' current code) except for the
+# warm-up: all three start with 5,000 uniformly random steps, so that they differ by their learning rule. The
+# paper trained each learner for 2,000 episodes; a budget of episodes would give a learner that falls early fewer
+# steps of experience than one that stands, so the plan fixes the steps instead, and the number of episodes is a
+# result. The checks below read the plan:
 
 # %%
 LEARNERS = {"SAC": "ch08-biped-sac", "DDPG": "ch08-biped-ddpg", "TD3": "ch08-biped-td3"}
@@ -481,6 +484,8 @@ for label, name in LEARNERS.items():
           f"overrides {run.overrides}")
 assert len(budgets) == 1  # the same budget for every learner
 BUDGET = budgets.pop()
+WARM_UP = config.random_steps  # the same for every learner (asserted above)
+PLANNED_SEEDS = {label: len(plan.items_of(name)) for label, name in LEARNERS.items()}
 # the paper's Table 1 (SAC's hyperparameters) are SACConfig()'s
 assert (SACConfig().batch_size, SACConfig().gamma, SACConfig().buffer_size, SACConfig().tau) == (256, 0.99, 10**6, 5e-3)
 print(f"at most {PAPER_BIPED_EPISODES * steps_per_episode:,} steps in the paper's 2,000 episodes of at most "
@@ -493,8 +498,9 @@ print(f"at most {PAPER_BIPED_EPISODES * steps_per_episode:,} steps in the paper'
 # its actor outputs a mean through a scaling layer and a standard deviation through a ReLU, where ours squashes a
 # Gaussian sample with tanh (chapter 4). We run `SACConfig()`, the second version, with its learned temperature:
 # the SAC of the rest of this book. Its Table 1 (Adam, batch 256, $\gamma = 0.99$, a buffer of $10^6$,
-# $\tau = 0.005$) matches our defaults (asserted above); it gives no learning rate or network sizes, and nothing for
-# DDPG or TD3.
+# $\tau = 0.005$) matches our defaults (asserted above); it gives no learning rate or network sizes, and for DDPG
+# and TD3 only that their networks follow their own papers (Lillicrap et al., Fujimoto et al.): our DDPG's do,
+# our TD3's are its authors' later code's (chapter 6).
 #
 # Where each experiment stands, from the committed results:
 
@@ -519,11 +525,13 @@ print(f"committed runs checked against the plan: {checked_runs}")
 # **The episode logs, checked.** The tables are sums over the training-episode logs, so the logs are checked
 # first, for every committed run: each episode lasts at most $T_f$; a success is an episode that reached $T_f$
 # without termination; no episode ends after the steps the run has done; a run resumed exactly has episodes that
-# tile its steps (each ends where the one before it ended, plus its length); and a run that reached the budget has
-# at most one unfinished episode, shorter than $T_f$, at its end (not counted in the tables).
+# tile its steps (each ends where the one before it ended, plus its length); a run that reached the budget has
+# at most one unfinished episode, shorter than $T_f$, at its end (not counted in the tables); and no episode that
+# ended within the uniformly random warm-up succeeded.
 
 # %%
 episode_logs = {label: training_episodes(plan, name, BIPED_ID) for label, name in LEARNERS.items()}
+warm_up_episodes = 0
 for label, logs in episode_logs.items():
     for seed, log in logs.items():
         assert np.all(log["length"] <= steps_per_episode), (label, seed)
@@ -534,9 +542,15 @@ for label, logs in episode_logs.items():
         assert np.all(log["step"] <= log["steps_done"]), (label, seed)
         if log["steps_done"] >= BUDGET and len(log["step"]):
             assert 0 <= BUDGET - log["step"][-1] < steps_per_episode, (label, seed)
-        print(f"{label:>4} seed {seed}: {len(log['step']):,} training episodes within {BUDGET:,} steps "
-              f"({log['steps_done']:,} done), checked")
-if not any(episode_logs.values()):
+        in_warm_up = log["step"] <= WARM_UP  # the episodes that ended while the actions were uniformly random
+        assert not np.any(log["success"][in_warm_up]), (label, seed)
+        warm_up_episodes += int(in_warm_up.sum())
+        done = min(log["steps_done"], BUDGET)
+        print(f"{label:>4} seed {seed}: {len(log['step']):,} training episodes in its first {done:,} steps"
+              + ("" if done == BUDGET else f" (partly run: {done:,} of {BUDGET:,})") + ", checked")
+if any(episode_logs.values()):
+    print(f"the {warm_up_episodes:,} episodes that ended within the {WARM_UP:,} random warm-up steps: none succeeded")
+else:
     print("no episode log committed yet: nothing to check")
 
 # %% [markdown]
@@ -544,19 +558,30 @@ if not any(episode_logs.values()):
 #
 # The deterministic evaluation against environment steps, mean over the seeds with a band from the worst to the
 # best seed: its return, and its success rate (the percentage of its 10 episodes that succeed). A learner without
-# committed results is absent from the plots.
+# committed results is absent from the plots; a seed still running is drawn as far as it has come, and the legend
+# names it (here and in the next figure).
 
 # %%
-methods = {label: (results[label], BUDGET) for label in LEARNERS}
+def seeds_legend(label: str, seeds) -> str:
+    """A legend entry: the learner, its seeds, and which of them have not reached the budget yet."""
+    unfinished = sorted(set(seeds) - set(states[label].reached(BIPED_ID)))
+    return f"{label}, seeds {sorted(seeds)}" + (f" ({unfinished} partly run)" if unfinished else "")
+
+
 rows = {label: plan.rows(name) for label, name in LEARNERS.items()}
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-drawn = plot_method_curves(axes[0], methods, BIPED_ID)
+drawn = []
+for label in LEARNERS:
+    if BIPED_ID in results[label]:
+        run = results[label][BIPED_ID]
+        plot_learning_curves(axes[0], run["steps"], run["returns"], label=seeds_legend(label, run["seeds"]))
+        drawn.append(label)
 axes[0].set(xlabel="environment step", ylabel="deterministic return (10 episodes)", title="evaluation return")
 drawn_success = []
 for label in LEARNERS:
     table = column_by_seed(rows[label], "success_rate", BIPED_ID)
     if table is not None:
-        plot_learning_curves(axes[1], table["steps"], table["values"], label=f"{label}, seeds {table['seeds']}")
+        plot_learning_curves(axes[1], table["steps"], table["values"], label=seeds_legend(label, table["seeds"]))
         drawn_success.append(label)
 axes[1].set(xlabel="environment step", ylabel="success rate (%)", title="evaluation success rate", ylim=(-5, 105))
 for ax, labels in ((axes[0], drawn), (axes[1], drawn_success)):
@@ -568,7 +593,8 @@ for ax, labels in ((axes[0], drawn), (axes[1], drawn_success)):
         ax.text(0.5, 0.5, "no committed results yet", ha="center", transform=ax.transAxes)
 plt.tight_layout()
 plt.show()
-print("plotted:", drawn or "none", "| not run yet:", [label for label in LEARNERS if label not in drawn] or "none")
+print("plotted:", drawn or "none", "| not run yet:", [label for label in LEARNERS if label not in drawn] or "none",
+      "| partly run:", [label for label in drawn if not states[label].complete] or "none")
 
 # %% [markdown]
 # The training episodes themselves. On the left, in the form of the paper's Figs. 7 and 8 (the episode reward and
@@ -586,7 +612,7 @@ for label, logs in episode_logs.items():
             continue
         window = min(50, len(log["return"]))
         smoothed = np.convolve(log["return"], np.ones(window) / window, mode="valid")
-        name = f"{label}, seeds {sorted(logs)}" if n == 0 else "_nolegend_"  # one legend entry a learner
+        name = seeds_legend(label, logs) if n == 0 else "_nolegend_"  # one legend entry a learner
         axes[0].plot(np.arange(window, len(log["return"]) + 1), smoothed, color=colours[label], lw=1, label=name)
         axes[1].plot(log["step"], np.cumsum(log["return"]), color=colours[label], lw=1, label=name)
 axes[0].set(xlabel="training episode", ylabel="return, mean of 50 episodes", title="training episodes")
@@ -603,7 +629,8 @@ plt.show()
 # %% [markdown]
 # ### Tables 2 and 3, rebuilt
 #
-# For each learner and seed: the total reward of its training episodes over the whole budget (the paper's Table 2),
+# For each learner and seed: the share of the budget done (the paper's Table 3 has such a column, "Training
+# Complete", 100% for each learner), the total reward of its training episodes over the whole budget (Table 2),
 # their number, the training success rate eq. (success-rate) over all of them, random warm-up included (the paper's
 # Table 3), and the final evaluation's return and success rate; then the IQM over the seeds that completed the budget
 # (with three seeds, their mean) with its bootstrap interval (chapter 5; with three seeds, the whole range), and the
@@ -636,7 +663,8 @@ assert late_walker < 10  # single figures, however well it walks by the end
 # criterion the paper does not define, so their levels are not comparable either. What can be compared is the
 # ranking: the paper orders the learners SAC > DDPG > TD3 on both tables, and the question that carries over is
 # whether our learners come in the same order, and whether three seeds separate them. The sentences below are
-# generated from the committed numbers (they say "not compared" until there are some):
+# generated from the committed numbers, over the seeds that completed the budget (a learner with fewer of them
+# than planned says how many; until two learners have some, they say "no order is read" and compare nothing):
 
 # %%
 PAPER_ORDER = {field: sorted(PAPER_BIPED, key=lambda label: -PAPER_BIPED[label][field])
@@ -645,20 +673,23 @@ assert PAPER_ORDER["total_reward"] == PAPER_ORDER["success_rate"] == ["SAC", "DD
 
 
 def order_sentence(field: str) -> str:
-    """How the learners with complete seeds order by IQM on ``field``, beside the paper's order of the same ones."""
+    """How the learners with complete seeds order by IQM on ``field``, beside the paper's order of the same ones; a
+    learner with fewer complete seeds than planned says how many its IQM is over."""
     have = {label: s for label, s in statistics[field].items() if s is not None}
     what = OUTCOME_FIELDS[field]
     if len(have) < 2:
         return f"{what}: {len(have)} learner(s) with complete seeds; no order is read."
     shown = {label: f"{stats.iqm:,.1f}" for label, stats in have.items()}
+    over = {label: "" if stats.n_seeds == PLANNED_SEEDS[label] else f", {stats.n_seeds} of {PLANNED_SEEDS[label]} seeds"
+            for label, stats in have.items()}
     tiers: list[list[str]] = []  # learners whose IQMs print alike are tied (several learners at 0% success, say)
     for label in sorted(have, key=lambda label: -have[label].iqm):
         if tiers and shown[tiers[-1][0]] == shown[label]:
             tiers[-1].append(label)
         else:
             tiers.append([label])
-    text = f"{what}: by IQM ours order " + " > ".join(" = ".join(f"{label} ({shown[label]})" for label in tier)
-                                                      for tier in tiers)
+    text = f"{what}: by IQM ours order " + " > ".join(" = ".join(f"{label} ({shown[label]}{over[label]})"
+                                                                for label in tier) for tier in tiers)
     if field in PAPER_ORDER:
         papers = [label for label in PAPER_ORDER[field] if label in have]
         verdict = ("ours tie where the paper orders them: not the same order" if len(tiers) < len(have) else
@@ -690,8 +721,11 @@ print(f"three seeds against three, every seed of one above every seed of the oth
 # ### The best learned gait
 #
 # The exported actor of the learner and seed with the best final evaluation return (among the seeds that completed
-# the budget), evaluated again from five new starts (two in quick mode), a filmstrip of one of its episodes, frames
-# 1 s apart (quick mode: a few frames, close together), and the episode as an animation at the simulator's speed:
+# the budget, of whichever learners have some), evaluated again from five new starts (two in quick mode), with how
+# its feet meet the floor over those episodes (the share of steps with both feet, one or neither on the floor,
+# a foot being on it when its normal force $F$ is not zero: a walk always has a foot down, a run or a hop does not);
+# then a filmstrip of one of its episodes, frames 1 s apart (quick mode: a few frames, close together), and the
+# episode as an animation at the simulator's speed:
 
 # %%
 candidates = []
@@ -705,9 +739,20 @@ if candidates:
     final_return, label, seed, actor = max(candidates, key=lambda c: c[0])
     policy = load_policy(actor)
     again = [run_episode(lambda obs: policy.act(obs, deterministic=True), 50_000 + k) for k in range(2 if QUICK else 5)]
-    print(f"best final evaluation: {label} seed {seed}, return {final_return:,.1f} at {BUDGET:,} steps; "
+    print(f"best final evaluation: {label} seed {seed}, return {final_return:,.1f} at {BUDGET:,} steps (of the "
+          f"{len(candidates)} complete seeds with an exported actor, of {sorted({c[1] for c in candidates})}); "
           f"again from {len(again)} new starts: returns {[round(r['return'], 1) for r in again]}, final x "
           f"{[round(r['x'], 2) for r in again]} m, successes {sum(r['success'] for r in again)} of {len(again)}")
+    upright = [r for r in again if r["length"] == steps_per_episode]  # a fall's last steps are no gait
+    if upright:
+        feet = np.concatenate([r["feet_down"] for r in upright])  # (steps, 2): left, right on the floor
+        both, neither = np.mean(feet.all(axis=1)), np.mean(~feet.any(axis=1))
+        print(f"its feet over the {len(upright)} of those episodes that lasted Tf: both on the floor {both:.0%} of the "
+              f"steps, one {1 - both - neither:.0%}, neither {neither:.0%}: "
+              + ("a flight phase, so it runs or hops rather than walks" if neither > 0.05 else
+                 "a foot is (nearly) always down: no flight phase"))
+    else:
+        print("none of those episodes lasted Tf: no gait to read from its feet")
     n_frames, every = (3, 4) if QUICK else (6, 40)
     frames = filmstrip(policy, BIPED_ID, n_frames=n_frames, every=every, seed=0, size=(240, 240))
     fig, axes = plt.subplots(1, n_frames, figsize=(2.4 * n_frames, 2.6), squeeze=False)
@@ -738,24 +783,34 @@ else:
 #   are ours, both MathWorks' definitions: $T_s/T_f$ as a constant (the paper's own totals and success rates rule out
 #   the elapsed time, if a successful episode lasts to $T_f$: computed above), and $\tau$ in normalised units (in
 #   N m, the control cost of acting at random alone would be almost six times the survival bonus). The robot is not
-#   the paper's: only its torso's size and its torque range come from the paper.
+#   the paper's: only its torso's size, its six joints and its torque range come from the paper, and its joints all
+#   swing the legs forward and back (none rolls), so it keeps its balance sideways only by where and when it puts
+#   its feet down.
+# * **The gait is not asked for.** The paper's goal is a walk "like a human gait", but eq. (biped-reward) pays
+#   forward speed, staying on the line and upright, and nothing about how the feet meet the floor; our success
+#   criterion does not look at the feet either (the paper's is not given). Whether the best policy walks, runs or
+#   hops is a result (read above from its feet's contacts), not a property of the task, and a high total or SR says
+#   nothing about it.
 # * **The success rate is ours in its level.** Eq. (success-rate) is the paper's, but its success criterion is not
 #   given; ours (reach $T_f$ without falling, 2 m along the line) is a choice, and a learner's SR depends on it as
 #   much as on the learner. Counted over all training episodes, SR also counts the episodes of the 5,000 random
-#   warm-up steps, which fail (none of the random-action episodes above lasted $T_f$), and every early episode: it
-#   measures how soon a learner learns as much as how well. In a budget of steps it weighs the falls heavily too: a
-#   failed episode is short, so failures are many, and a learner that succeeds in every episode of the second half
-#   of its budget can still have a training SR in single figures (computed under the table).
+#   warm-up steps, which fail (none of the random-action episodes above lasted $T_f$, and none of the committed
+#   runs' warm-up episodes succeeded: checked with the logs), and every early episode: it measures how soon a learner
+#   learns as much as how well. In a budget of steps it weighs the falls heavily too: a failed episode is short, so
+#   failures are many, and a learner that succeeds in every episode of the second half of its budget can still have
+#   a training SR in single figures (computed under the table).
 # * **The totals do not carry over.** A total training reward is a sum over however many episodes fit in the
 #   budget: a learner that falls early has many short episodes, each paid a negative height term as it falls. The
 #   paper's totals are in its model's units over 2,000 episodes; only the order of the learners can be set beside
 #   ours, and the sentences above set it there, pair by pair, from the committed seeds.
 # * **The learners are not the paper's in every detail**: our SAC is the second version (no value network, a learned
 #   temperature, a tanh-squashed Gaussian), where the paper's has SAC v1's value network and a ReLU standard
-#   deviation; DDPG and TD3 keep their own papers' defaults with SAC's 5,000-step warm-up (chapter 6). The paper
-#   gives no settings for DDPG and TD3 at all.
-# * **Until the runs are committed, the study supports nothing**: the notes above say which experiments have not run
-#   yet, and no sentence of this chapter claims an order of the learners ahead of their seeds. When they are
+#   deviation; DDPG keeps its paper's defaults and TD3 its authors' current code's (256-256 networks, where
+#   Fujimoto et al.'s paper had 400-300), both with SAC's 5,000-step warm-up (chapter 6). The paper gives no
+#   settings for DDPG and TD3, only that their networks follow Lillicrap et al.'s and Fujimoto et al.'s papers.
+# * **Until the runs are committed, the study supports nothing**: the notes above say which experiments are complete,
+#   partly run or not run yet; a seed still running is shown as far as it has come and enters no statistic, order or
+#   comparison; and no sentence of this chapter claims an order of the learners ahead of their seeds. When they are
 #   committed, three seeds a learner can order two learners only tentatively (complete separation, $p = 0.10$), and
 #   cannot order two whose seeds overlap; the paper's single run per learner cannot do either.
 #

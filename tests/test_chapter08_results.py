@@ -157,8 +157,11 @@ def test_the_chapter_tabulates_compares_and_films_what_has_been_committed(monkey
     assert "ch08-biped-ddpg: partly run, 200,000 steps planned (softac/Biped-v0 seed 0 not started, seed 1 at " \
            "50,000, seed 2 not started)" in text
     assert "committed runs checked against the plan: 7" in text
-    assert text.count("training episodes within 200,000 steps") == 7 and "checked" in text
-    assert "plotted: ['SAC', 'DDPG', 'TD3']" in text
+    assert text.count("training episodes in its first 200,000 steps, checked") == 6
+    assert "DDPG seed 1: 220 training episodes in its first 50,000 steps (partly run: 50,000 of 200,000), checked" \
+        in text  # a run halfway is not presented as one over the budget
+    assert "the 1,607 episodes that ended within the 5,000 random warm-up steps: none succeeded" in text
+    assert "plotted: ['SAC', 'DDPG', 'TD3'] | not run yet: none | partly run: ['DDPG']" in text
     lines = text.splitlines()
     assert any(line.startswith("SAC") and "IQM, 3 seed(s)" in line for line in lines)
     assert "training SR (%): by IQM ours order SAC" in text and "> TD3" in text
@@ -166,8 +169,11 @@ def test_the_chapter_tabulates_compares_and_films_what_has_been_committed(monkey
     assert "the paper orders SAC > TD3: the same order." in sr and "DDPG" not in sr  # DDPG has no complete seed
     assert "SAC against TD3: Every SAC seed ended above every TD3 seed" in text and "p = 0.10" in text
     assert "SAC against DDPG: DDPG has no seed at this step yet" in text
-    assert "best final evaluation: SAC seed 2, return 140.0 at 200,000 steps" in text  # SAC's best; TD3 has no actor
+    assert "best final evaluation: SAC seed 2, return 140.0 at 200,000 steps (of the 3 complete seeds with an " \
+           "exported actor, of ['SAC'])" in text  # SAC's best; TD3 has no actor, DDPG no complete seed
     assert "no learned gait to show" not in text
+    # the exported actor is untrained: it falls, and no gait is read from the feet of a fall
+    assert "none of those episodes lasted Tf: no gait to read from its feet" in text and "runs or hops" not in text
 
 
 def test_the_chapter_without_results_says_not_run_yet_everywhere(monkeypatch, plan):
@@ -201,3 +207,49 @@ def test_the_chapter_reads_tied_iqms_as_a_tie_not_as_the_papers_order(monkeypatc
     total = next(line for line in lines if line.startswith("total training reward: by IQM"))
     assert total.index("TD3") < total.index("DDPG") and "a different order" in total
     assert ": the same order" not in sr + total
+
+
+def test_the_chapter_reads_a_learner_with_seeds_still_running_over_its_complete_seeds_only(monkeypatch, plan):
+    # DDPG ahead of SAC on both tables (the reverse of the paper), two of its seeds done and the third halfway
+    for seed in range(3):
+        publish(plan, "ch08-biped-sac", seed, BUDGET, full_run(250, 50.0 + seed, 4), 100.0, 40.0)
+    for seed in range(2):
+        publish(plan, "ch08-biped-ddpg", seed, BUDGET, full_run(250, 80.0 + seed, 1), 150.0, 90.0)
+    publish(plan, "ch08-biped-ddpg", 2, 100_000, made_up_episodes(250, [1e4] * 237, [True] * 237), 500.0, 100.0)
+    text = run_chapter(CHAPTER, monkeypatch, plan.results_root)
+    lines = text.splitlines()
+    sr = next(line for line in lines if line.startswith("training SR (%): by IQM"))
+    n_full = (BUDGET - 250 * 20) // MAX_EPISODE_STEPS  # each complete seed's full episodes, after 250 falls
+    ddpg_sr, sac_sr = 100 * n_full / (250 + n_full), 100 * len(range(0, n_full, 4)) / (250 + n_full)
+    assert f"by IQM ours order DDPG ({ddpg_sr:.1f}, 2 of 3 seeds) > SAC ({sac_sr:.1f})" in sr
+    assert "the paper orders SAC > DDPG: a different order" in sr
+    total = next(line for line in lines if line.startswith("total training reward: by IQM"))
+    assert "2 of 3 seeds" in total and "1e4" not in total and "a different order" in total
+    # the seed halfway (its 237 episodes of 10,000 each would put DDPG's total far ahead) enters no statistic
+    ddpg_iqm = next(line for line in lines if line.startswith("DDPG") and "IQM, 2 seed(s)" in line)
+    complete_total = 250 * -20.0 + n_full * 80.5  # the mean of the two complete seeds' totals
+    assert f"{complete_total:,.0f}" in ddpg_iqm and "150.0" in ddpg_iqm and "500.0" not in ddpg_iqm
+    assert any(line.startswith("DDPG    2") and "partly run" in line for line in lines)
+    # three seeds against two: even complete separation is p = 2 / C(5, 2) = 0.20
+    assert "SAC against DDPG: Every DDPG seed ended above every SAC seed" in text and "p = 0.20" in text
+    assert "partly run: ['DDPG']" in text and "TD3 has no seed at this step yet" in text
+
+
+def test_the_chapter_reads_equal_learners_as_tied_on_every_field(monkeypatch, plan):
+    for name in ("ch08-biped-sac", "ch08-biped-ddpg", "ch08-biped-td3"):
+        for seed in range(3):
+            publish(plan, name, seed, BUDGET, full_run(250, 60.0 + seed, 2), 100.0 + seed, 50.0)
+    text = run_chapter(CHAPTER, monkeypatch, plan.results_root)
+    for field in ("total training reward", "training SR (%)", "final evaluation return", "final evaluation SR (%)"):
+        line = next(line for line in text.splitlines() if line.startswith(f"{field}: by IQM"))
+        assert line.count(" = ") == 2 and " > " not in line.split(";")[0], line
+    for a, b in (("SAC", "DDPG"), ("SAC", "TD3"), ("DDPG", "TD3")):
+        assert f"{a} against {b}: {a}'s and {b}'s seeds overlap" in text and "p = 1.00" in text
+    assert "ours tie where the paper orders them: not the same order" in text and ": the same order" not in text
+
+
+def test_the_chapter_rejects_a_success_within_the_random_warm_up(monkeypatch, plan):
+    episodes = made_up_episodes(0, [100.0] * 500, [True] + [False] * 499)  # a full-length success at step 400
+    publish(plan, "ch08-biped-sac", 0, BUDGET, episodes, 100.0, 50.0)
+    with pytest.raises(AssertionError, match=r"\('SAC', 0\)"):
+        run_chapter(CHAPTER, monkeypatch, plan.results_root)

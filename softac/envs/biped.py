@@ -64,7 +64,8 @@ F: a reader who wants the paper's count can drop the last two values. The observ
 * tau_{i,t-1}: joint i's torque over the control period that ends at t, i.e. the action passed to this step, in
   **normalised units** (tau / 3 N m, in [-1, 1]), so the term is at most 0.02 x 6 = 0.12 per step. The paper says
   torque and gives no unit; in N m the term would reach 1.08 per step, and uniformly random actions would pay
-  0.36 per step against a survival bonus of 0.0625, so that falling at once beats standing. MathWorks' formula
+  0.36 per step against a survival bonus of 0.0625, so that every step a policy acting at random survives would cost
+  it more than the bonus pays (a gentle controller that only stands would still earn it). MathWorks' formula
   writes the term with u, its agent's action signal in [-1, 1] (scaled by 3 N m inside its model), as we do.
 
 **Termination** (section 3.1), on the state after the step: the torso's centre of mass at or below 0.1 m
@@ -83,8 +84,9 @@ SR = SE / TE x 100 of eq. (10) over a list of episodes' outcomes.
 **Initial state** (the paper: standing upright at 0 rad): the neutral pose with uniform noise of
 ``reset_noise_scale`` = 0.02 on the hip and ankle angles (rad), 0..0.02 on the knees (they cannot hyperextend),
 and on every velocity (m/s, rad/s). At zero action the pose is an equilibrium that noise upsets: it stands for
-62 steps (1.5 s) on average over 20 seeded episodes before it tips over (one of them lasts Tf), 22 steps under
-uniformly random actions; a joint-space PD controller (8 N m/rad, 0.3 N m s/rad) holds it up for Tf.
+62 steps (1.5 s) on average over 20 seeded episodes (seeds 0-19) before it tips over (one of them lasts Tf),
+about 25 steps under uniformly random actions; a joint-space PD controller (8 N m/rad, 0.3 N m s/rad) holds it
+up for Tf.
 
 **Exact resume**: MuJoCo's state is captured by ``softac.checkpoint``; the rest, the step count (for Tf and the
 success) and the previous action, by ``resume_state`` / ``load_resume_state``.
