@@ -610,10 +610,14 @@ def training_episodes(plan, experiment: str, env_id: str) -> dict[int, dict]:
     for item in plan.items_of(experiment):
         run = item.run
         log = plan.results_root / f"{run.key}_episodes.csv"
-        meta = published_meta(run, plan.results_root)  # written last: a run without it has not finished publishing
-        if run.env_id != env_id or meta is None or not log.exists():
+        if run.env_id != env_id or not log.exists():
             continue
+        # the log before the metadata: a worker publishing meanwhile can then only leave the log behind steps_done,
+        # never ahead of it
         episodes = read_episodes(log)
+        meta = published_meta(run, plan.results_root)  # written last: a run without it has not finished publishing
+        if meta is None:
+            continue
         within = episodes["step"] <= item.steps
         out[run.seed] = {**{c: values[within] for c, values in episodes.items()},
                          "steps_done": int(meta["steps_done"]), "meta": meta}
