@@ -392,6 +392,9 @@ def test_a_checkpoint_mid_episode_resumes_the_same_observations_rewards_and_ends
         assert expected[-1][3]  # the episode's truncation at Tf is among the resumed steps
     with pytest.raises(ValueError, match="lacks"):
         BipedEnv().load_resume_state({"steps": 3})
+    for steps in (-1, 401, 2.5, True):  # an episode of 400 steps has step counts 0..400 to resume from
+        with pytest.raises(ValueError, match="steps must be"):
+            BipedEnv().load_resume_state({"steps": steps, "previous_action": [0.0] * 6})
 
 
 def test_sac_trains_a_few_hundred_steps_on_the_biped():

@@ -296,4 +296,9 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         if previous.shape != (len(JOINTS),):
             raise ValueError(f"BipedEnv resume state: previous_action must have {len(JOINTS)} values, "
                              f"got shape {previous.shape}")
-        self._steps, self._previous_action = int(state["steps"]), previous
+        steps = state["steps"]
+        whole = isinstance(steps, (int, np.integer)) and not isinstance(steps, bool)
+        if not whole or not 0 <= steps <= self.max_episode_steps:
+            raise ValueError(f"BipedEnv resume state: steps must be a whole number in [0, {self.max_episode_steps}], "
+                             f"got {steps!r}")
+        self._steps, self._previous_action = int(steps), previous
