@@ -226,7 +226,7 @@ if not QUICK:
 # publishes `book/results/<folder>/<env>_seed<k>.csv` with a metadata file beside it (configuration, versions, CPU,
 # steps per second, core-hours, the command). The set takes many hours on 2 cores. Whatever has been committed is
 # plotted here, read through the plan; where seeds have reached different steps, each point uses the seeds that
-# have reached it (the band narrows to a line where only one has).
+# have reached it, and the mean is dashed there (the band narrows to a line where only one has).
 #
 # **Stable-Baselines3 beside it.** The plan's `sb3-sac` runs use SB3's SAC with the same hyperparameters, mapped by
 # `softac.sb3` (learning rate, batch, buffer, $\gamma$, $\tau$, layers, `learning_starts = random_steps = 5000`, initial

@@ -673,7 +673,8 @@ for sentence in against_sac(comparison, ROBOTS):
     print(sentence)
 
 # %% [markdown]
-# The curves, mean over seeds with a band from the worst to the best seed (a learner without committed results is
+# The curves, mean over seeds with a band from the worst to the best seed, dashed where some seed has not reached
+# the step yet (a learner without committed results is
 # absent from its robot's plot; PPO's 1M curve is drawn to 100k here, and in full on its own axis):
 
 # %%

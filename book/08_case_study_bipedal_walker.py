@@ -558,8 +558,8 @@ else:
 #
 # The deterministic evaluation against environment steps, mean over the seeds with a band from the worst to the
 # best seed: its return, and its success rate (the percentage of its 10 episodes that succeed). A learner without
-# committed results is absent from the plots; a seed still running is drawn as far as it has come, and the legend
-# names it (here and in the next figure).
+# committed results is absent from the plots; a seed still running is drawn as far as it has come, the mean is
+# dashed beyond the steps every seed has reached, and the legend names it (here and in the next figure).
 
 # %%
 def seeds_legend(label: str, seeds) -> str:

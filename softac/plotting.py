@@ -39,9 +39,15 @@ def plot_grid(ax, mdp, values, pi=None, title: str = "", cmap: str = "viridis", 
 
 def plot_learning_curves(ax, steps, returns, label: str | None = None, color=None):
     """Mean over seeds with a band from the worst to the best seed.  returns: (n_seeds, n_points); nan marks a
-    point a seed has not reached, and the statistics use the seeds that have."""
-    returns = np.asarray(returns, dtype=np.float64)
-    (line,) = ax.plot(steps, np.nanmean(returns, axis=0), label=label, color=color)
+    point a seed has not reached. The line is solid where every seed has a value and dashed (unlabelled, over the
+    seeds that have one) where some have not: a seed still running must not bend the mean where it stops."""
+    steps, returns = np.asarray(steps), np.asarray(returns, dtype=np.float64)
+    mean = np.nanmean(returns, axis=0)
+    every_seed = np.isfinite(returns).all(axis=0)
+    (line,) = ax.plot(steps, np.where(every_seed, mean, np.nan), label=label, color=color)
+    if not every_seed.all():  # dashed over the points some seed lacks, joined to the solid part's neighbours
+        near_gap = ~every_seed | np.convolve(~every_seed, [1, 1, 1], mode="same").astype(bool)
+        ax.plot(steps, np.where(near_gap, mean, np.nan), color=line.get_color(), ls="--", lw=line.get_linewidth() * 0.8)
     ax.fill_between(steps, np.nanmin(returns, axis=0), np.nanmax(returns, axis=0), color=line.get_color(), alpha=0.2, lw=0)
     return line
 

@@ -150,7 +150,7 @@ def test_committed_results_parse_carry_metadata_and_plot():
             assert meta["env_id"] == env_id and replace(SACConfig.from_dict(config), fused_update=True) == SACConfig()
             assert meta.get("update", "reference") == ("fused" if fused else "reference")
         plot_learning_curves(ax, run["steps"], run["returns"], label=env_id)
-    assert len(ax.lines) == len(runs)
+    assert [line.get_label() for line in ax.lines if not line.get_label().startswith("_")] == list(runs)
     plt.close(fig)
 
 

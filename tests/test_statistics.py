@@ -335,6 +335,32 @@ def test_plotting_the_learners_leaves_out_those_without_results(tmp_path):
     plt.close(fig)
 
 
+def test_a_seed_still_running_does_not_bend_the_solid_mean_it_is_dashed_where_a_seed_is_missing():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from softac.plotting import plot_learning_curves
+
+    fig, ax = plt.subplots()
+    returns = np.array([[100.0, 200.0, 300.0, 400.0, 500.0], [300.0, 400.0, 500.0, np.nan, np.nan]])
+    plot_learning_curves(ax, [1, 2, 3, 4, 5], returns, label="SAC")
+    solid, dashed = ax.get_lines()
+    # the wrong answer, nanmean throughout, would draw 400 at step 4: seed 0 alone, dropping the mean by 100
+    np.testing.assert_array_equal(solid.get_ydata(), [200.0, 300.0, 400.0, np.nan, np.nan])
+    assert solid.get_label() == "SAC" and solid.get_linestyle() == "-"
+    np.testing.assert_array_equal(dashed.get_ydata(), [np.nan, np.nan, 400.0, 400.0, 500.0])  # joined at step 3
+    assert dashed.get_linestyle() == "--" and dashed.get_label().startswith("_")  # not in the legend
+    band = ax.collections[0].get_paths()[0].vertices[:, 1]
+    assert band.min() == 100.0 and band.max() == 500.0  # worst to best over the seeds there
+    fig2, ax2 = plt.subplots()
+    plot_learning_curves(ax2, [1, 2], np.array([[1.0, 2.0], [3.0, 4.0]]))
+    assert len(ax2.get_lines()) == 1  # complete seeds: one solid line
+    plt.close(fig)
+    plt.close(fig2)
+
+
 def test_the_rank_test_is_scipys_exact_mann_whitney_without_ties_and_stays_exact_with_them():
     from scipy.stats import mannwhitneyu
 
