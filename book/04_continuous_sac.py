@@ -140,6 +140,7 @@ import inspect
 import json
 import math
 import platform
+import tempfile
 import time
 from pathlib import Path
 
@@ -323,7 +324,7 @@ assert np.all(np.diff(sac_correlated) > 0) and abs(sac_correlated[-1] - single[-
 
 # %%
 if QUICK:
-    run_dir = Path("runs/chapter4_pendulum_quick")
+    run_dir = Path(tempfile.mkdtemp(prefix="softac_ch04_"))  # quick mode leaves nothing in the work tree
     result = train("Pendulum-v1", steps=600, seed=0, out=run_dir, config=SACConfig(hidden=(64, 64), random_steps=300,
                    batch_size=64), eval_every=300, eval_episodes=2, log_every=50, progress=False)
     ev, steps_per_s, where = read_csv(run_dir / "eval.csv"), result["learning_steps_per_s"], "here"

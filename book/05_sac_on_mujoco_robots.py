@@ -50,7 +50,9 @@
 # %%
 import inspect
 import os
+import tempfile
 from dataclasses import replace
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -606,8 +608,9 @@ plt.show()
 from softac.book import policy_animation, show_animations
 
 animations = {}
+ANIMATIONS = Path(tempfile.mkdtemp(prefix="softac_ch05_")) if QUICK else Path("runs/animations")  # quick: not the tree
 for env_id, (seed, step, actor_path) in shown.items():
-    gif = policy_animation(SAC.load_actor(actor_path), env_id, f"runs/animations/{env_id}_seed{seed}.gif",
+    gif = policy_animation(SAC.load_actor(actor_path), env_id, ANIMATIONS / f"{env_id}_seed{seed}.gif",
                            seconds=0.5 if QUICK else 5.0, size=(180, 240))
     assert gif.stat().st_size > 0
     animations[f"{env_id}, seed {seed}, {step:,} steps"] = gif

@@ -66,8 +66,10 @@
 import inspect
 import math
 import os
+import tempfile
 from collections import Counter
 from dataclasses import replace
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo renders offscreen through EGL: no display needed
 
@@ -768,7 +770,8 @@ if candidates:
     # and the walk as it plays, the camera following the robot (softac.book.policy_animation; the model's own camera)
     from softac.book import policy_animation, show_animations
 
-    gif = policy_animation(policy, BIPED_ID, f"runs/animations/biped_{label}_seed{seed}.gif",
+    animations = Path(tempfile.mkdtemp(prefix="softac_ch08_")) if QUICK else Path("runs/animations")  # quick: a tmp
+    gif = policy_animation(policy, BIPED_ID, animations / f"biped_{label}_seed{seed}.gif",
                            seconds=1.0 if QUICK else 10.0, fps=20)
     show_animations({f"{label}, seed {seed}: the first {1 if QUICK else 10} s of a deterministic episode": gif})
 else:

@@ -4,9 +4,10 @@ exported actor that does not replay its run's committed evaluation is not shown 
 
 The chapter's code cells run (quick mode) with softac.runs.DEFAULT_RESULTS pointed at a temporary folder of runs
 published by the run queue's own writer (chapter_helpers.publish_made_up_run), and in a temporary working folder
-(the chapter writes its animations to runs/animations/)."""
+(a reader's full-mode run writes its animations to runs/animations/; quick mode to a temporary folder)."""
 import json
 import re
+import tempfile
 
 import pytest
 
@@ -25,6 +26,12 @@ ROBOTS = ["HalfCheetah-v5", "Hopper-v5", "Walker2d-v5", "Ant-v5", "Humanoid-v5"]
 def _egl_and_a_scratch_folder(monkeypatch, tmp_path):
     monkeypatch.setenv("MUJOCO_GL", "egl")
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))  # where quick mode's animations go
+
+
+def animations_written(tmp_path) -> list[str]:
+    return sorted(path.name for path in (tmp_path / "tmp").rglob("*.gif"))
 
 
 def publish(plan, experiment: str, env_id: str, seed: int, returns: dict[int, float], actor: dict | None = None):
@@ -80,7 +87,7 @@ def test_with_nothing_committed_the_chapter_claims_nothing_and_prices_nothing(mo
         assert f"{env_id:>15}: untrained (no checked exported actor)" in text
     for env_id in ROBOTS:  # every chapter 5 experiment exports its actor (Humanoid's included)
         assert f"{env_id}: no exported actor that replays its run's evaluation yet" in text
-    assert "trained, seed" not in text and not (tmp_path / "runs" / "animations").exists()
+    assert "trained, seed" not in text and animations_written(tmp_path) == []
 
 
 # ---------------------------------------------------------------------------------------------- some committed
@@ -178,5 +185,4 @@ def test_an_exported_actor_that_does_not_replay_its_runs_evaluation_is_not_shown
     assert "    Walker2d-v5: untrained (no checked exported actor)" in text
     assert "Walker2d-v5: no exported actor that replays its run's evaluation yet" in text
     assert "Hopper-v5: no exported actor" not in text
-    animations = sorted(path.name for path in (tmp_path / "runs" / "animations").iterdir())
-    assert animations == ["Hopper-v5_seed1.gif"]  # the checked policy only
+    assert animations_written(tmp_path) == ["Hopper-v5_seed1.gif"]  # the checked policy only
