@@ -98,6 +98,25 @@ def test_in_the_neutral_pose_the_soles_touch_the_floor_and_the_torso_com_is_at_t
         assert abs(sole) < 1e-12
 
 
+def test_import_softac_alone_registers_the_biped():
+    code = 'import gymnasium, softac; print(type(gymnasium.make("softac/Biped-v0").unwrapped).__name__)'
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "BipedEnv"
+
+
+def test_a_time_limit_shorter_than_tf_is_refused_since_no_episode_could_succeed():
+    # a longer Tf without a matching max_episode_steps: the registered 400-step TimeLimit would cut every episode
+    with pytest.raises(ValueError, match=r"TimeLimit of 400 steps .* Tf = 20 s \(800 steps\).*max_episode_steps=800"):
+        make_env("softac/Biped-v0", episode_seconds=20.0)
+    with pytest.raises(ValueError, match="TimeLimit of 399 steps"):
+        make_env("softac/Biped-v0", max_episode_steps=399)  # one step short is enough to lose every success
+    longer = make_env("softac/Biped-v0", episode_seconds=20.0, max_episode_steps=800)
+    assert longer.unwrapped.max_episode_steps == longer.spec.max_episode_steps == 800
+    shorter = make_env("softac/Biped-v0", episode_seconds=5.0)  # the biped truncates itself at its own Tf
+    assert shorter.unwrapped.max_episode_steps == 200 < shorter.spec.max_episode_steps  # allowed: Tf comes first
+
+
 def test_registration_spaces_and_the_observation_layout_of_eq_8():
     env = gym.make("softac/Biped-v0")
     assert env.spec.max_episode_steps == biped.MAX_EPISODE_STEPS == round(TF / TS) == 400

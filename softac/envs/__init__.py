@@ -61,7 +61,7 @@ def make_env(env_id: str, **kwargs) -> gym.Env:
     ``UnknownEnvironment`` error whose message is Gymnasium's suggestion (e.g. which versions exist)."""
     try:
         with mujoco_warnings_dropped():
-            return gym.make(env_id, **kwargs)
+            env = gym.make(env_id, **kwargs)
     except gym.error.UnregisteredEnv as err:
         raise UnknownEnvironment(f"unknown environment {env_id!r}: {err}") from None
     except ImportError as err:
@@ -70,6 +70,24 @@ def make_env(env_id: str, **kwargs) -> gym.Env:
         if isinstance(gym.spec(env_id).entry_point, str):
             raise
         raise UnknownEnvironment(f"environment {env_id!r} cannot be made with this Gymnasium: {err}") from None
+    _check_biped_time_limit(env)
+    return env
+
+
+def _check_biped_time_limit(env: gym.Env):
+    """The biped's Tf is its own ``episode_seconds``; a shorter TimeLimit around it (``episode_seconds`` changed
+    without ``max_episode_steps``, or a smaller ``max_episode_steps``) would end every episode before Tf, where
+    success is decided, so no episode could ever succeed: refuse it instead of reporting SR = 0."""
+    from softac.envs.biped import BipedEnv  # imports MuJoCo only when the biped was made (its entry point did)
+
+    if "softac.envs.biped" not in sys.modules or not isinstance(env.unwrapped, BipedEnv):
+        return
+    limit, tf_steps = env.spec.max_episode_steps if env.spec else None, env.unwrapped.max_episode_steps
+    if limit is not None and limit < tf_steps:
+        env.close()
+        raise ValueError(f"{env.spec.id}: a TimeLimit of {limit} steps ends each episode before Tf = "
+                         f"{env.unwrapped.episode_seconds:g} s ({tf_steps} steps), where success is decided; pass "
+                         f"max_episode_steps={tf_steps} (or more: the biped truncates itself at Tf) with episode_seconds")
 
 
 import softac.robot.wrappers  # noqa: E402,F401  (registers chapter 7's variants, e.g. softac/Hopper-delay1-v0)

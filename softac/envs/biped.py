@@ -155,8 +155,9 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
     """The biped of section 3.1: observation eq. (8), reward eq. (9), the paper's terminations, truncation at Tf.
 
     Arguments: ``episode_seconds`` Tf (a whole number of control periods; pass ``max_episode_steps`` = Tf / Ts
-    to ``gymnasium.make`` too when changing it), ``success_distance`` (m), ``reset_noise_scale``, and Gymnasium's
-    rendering arguments."""
+    to ``gymnasium.make`` too when lengthening it: ``softac.envs.make_env`` refuses a TimeLimit shorter than Tf,
+    which plain ``gymnasium.make`` cannot tell the environment), ``success_distance`` (m), ``reset_noise_scale``,
+    and Gymnasium's rendering arguments."""
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"], "render_fps": 40}
 
