@@ -349,11 +349,14 @@ def test_ctrl_c_stops_the_run_and_leaves_no_process_behind(tmp_path):
     script, sampler, children = start_script(tmp_path)
     assert sampler in children and is_alive(sampler)
     os.killpg(script.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: SIGINT to the whole foreground group
+    # It exited 1.4-2.4 s after Ctrl-C (16 tries at random moments, 2 cores with two queue workers busy). 30 s was
+    # once too short, in a CI run on 2 cores shared with pytest -n 2 and two queue workers, not reproduced since;
+    # 90 s still catches a hang, which never ends
     try:
-        _, stderr = script.communicate(timeout=30)
+        _, stderr = script.communicate(timeout=90)
     except subprocess.TimeoutExpired:
         script.kill()
-        pytest.fail("the script did not exit within 30 s of Ctrl-C")
+        pytest.fail("the script did not exit within 90 s of Ctrl-C")
     assert script.returncode != 0 and "KeyboardInterrupt" in stderr, stderr
     assert wait_until(lambda: not any(is_alive(pid) for pid in children), timeout=10), \
         [pid for pid in children if is_alive(pid)]
