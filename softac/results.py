@@ -227,6 +227,12 @@ def rank_test_p(a, b) -> float:
                                   n_resamples=np.inf, alternative="greater").pvalue)
 
 
+def _figure(x: float) -> str:
+    """A seed statistic in a sentence: whole numbers from 100 up (returns), one decimal below (a success rate of
+    0.2% is not 'IQM 0')."""
+    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.1f}"
+
+
 def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedStatistics | None) -> str:
     """Whether the seeds of two learners at one step order them, in one or two sentences: an exact two-sided
     Mann-Whitney rank test over the seeds (how surprising the ordering would be if both came from one
@@ -241,15 +247,15 @@ def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedS
     p = rank_test_p(a.returns, b.returns)
     if a.worst > b.best or b.worst > a.best:
         higher, lower = (name_a, name_b) if a.worst > b.best else (name_b, name_a)
-        text = f"Every {higher} seed ended above every {lower} seed ({name_b}: IQM {b.iqm:,.0f}), "
+        text = f"Every {higher} seed ended above every {lower} seed ({name_b}: IQM {_figure(b.iqm)}), "
         if p > 0.05:
             return text + (f"yet the exact two-sided Mann-Whitney test over {a.n_seeds} and {b.n_seeds} seeds gives "
                            f"p = {p:.2f}: complete separation is the strongest evidence so few seeds can give, and it "
                            f"is not significant at 5%.")
         return text + (f"and the exact two-sided Mann-Whitney test over {a.n_seeds} and {b.n_seeds} seeds gives "
                        f"p = {p:.3f}: a difference on this machine at this step.")
-    return (f"{name_a}'s and {name_b}'s seeds overlap ({name_b}: IQM {b.iqm:,.0f}, {b.worst:,.0f} to "
-            f"{b.best:,.0f}; Mann-Whitney p = {p:.2f}): these seeds do not order the two.")
+    return (f"{name_a}'s and {name_b}'s seeds overlap ({name_b}: IQM {_figure(b.iqm)}, {_figure(b.worst)} to "
+            f"{_figure(b.best)}; Mann-Whitney p = {p:.2f}): these seeds do not order the two.")
 
 
 def core_hours(meta: dict) -> float:

@@ -315,6 +315,12 @@ def test_the_rank_comparison_names_both_learners_and_never_calls_three_seeds_sig
     assert rank_comparison("SAC", sac, "PPO", None) == "PPO has no seed at this step yet: the two are not compared."
     assert "SAC and PPO have no seed" in rank_comparison("SAC", None, "PPO", None)
     assert "not compared" in rank_comparison("SAC", sac, "TD3", seed_statistics([-200.0]))
+    # small figures (success rates in %) keep a decimal: 0.2% is not 'IQM 0'
+    rare = rank_comparison("SAC", seed_statistics([21.5, 26.6, 26.8]), "DDPG", seed_statistics([0.3, 0.1, 0.2]))
+    assert "(DDPG: IQM 0.2)" in rare
+    close = rank_comparison("SAC", seed_statistics([9.0, 12.0, 8.0]), "TD3", seed_statistics([6.1, 10.6, 9.4]))
+    assert "(TD3: IQM 8.7, 6.1 to 10.6;" in close
+    assert "(TD3: IQM -217, -300 to -100;" in rank_comparison("SAC", sac, "TD3", seed_statistics([-300.0, -250.0, -100.0]))
 
 
 def test_plotting_the_learners_leaves_out_those_without_results(tmp_path):
