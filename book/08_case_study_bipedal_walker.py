@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -85,8 +85,8 @@ from softac.envs import BIPED_ID, biped, make_env
 from softac.envs.biped import OBSERVATION_LAYOUT, BipedEnv, success_rate
 from softac.plotting import plot_learning_curves
 from softac.results import (OUTCOME_FIELDS, PAPER_BIPED, PAPER_BIPED_EPISODES, biped_study_table, column_by_seed,
-                            episode_frames, experiment_state, filmstrip, outcome_statistics, rank_comparison,
-                            training_episodes, training_outcomes)
+                            episode_frames, experiment_state, filmstrip, method_statistics, outcome_statistics,
+                            rank_comparison, training_episodes, training_outcomes)
 from softac.runs import ALGORITHMS, load_plan
 from softac.sac import SACConfig
 from softac.train import Trainer
@@ -719,6 +719,62 @@ print(f"three seeds against three, every seed of one above every seed of the oth
 # the two learners at all, whatever their IQMs. The paper's figures are one run per learner and come with no spread
 # at all, so its ranking is one draw from each learner's distribution of outcomes: a ranking of ours that differs
 # from it does not contradict it unless our seeds separate the pair.
+#
+# **DDPG against TD3, on other robots.** The paper puts DDPG second and TD3 third on its biped. The same DDPG and
+# TD3, with the same settings and warm-up, met on two MuJoCo robots in chapter 6, beside the same SAC (chapter 5's
+# runs); whether their order there is the biped's says whether DDPG's place here belongs to these learners as set
+# up or to the task. From chapter 6's committed runs at 100k steps, against the biped's final evaluation returns:
+
+# %%
+CHAPTER6_LEARNERS = {"SAC": "ch05-robots-100k", "TD3": "ch06-td3-100k", "DDPG": "ch06-ddpg-100k"}
+
+
+def ddpg_against_td3(ddpg, td3) -> str:
+    """Where DDPG's seeds lie against TD3's: every one below, every one above, or overlapping."""
+    if ddpg.best < td3.worst:
+        return "every DDPG seed below every TD3 seed"
+    if ddpg.worst > td3.best:
+        return "every DDPG seed above every TD3 seed"
+    return "their seeds overlap"
+
+
+placings = {}  # task -> where DDPG lies against TD3
+if all(statistics["final_return"][label] is not None for label in ("DDPG", "TD3")):
+    placings["the biped (final evaluation)"] = ddpg_against_td3(statistics["final_return"]["DDPG"],
+                                                                 statistics["final_return"]["TD3"])
+for robot in ("HalfCheetah-v5", "Hopper-v5"):
+    by_learner = method_statistics({label: (plan.results(name), 100_000) for label, name in CHAPTER6_LEARNERS.items()},
+                                   robot)
+    if any(stats is None or stats.n_seeds < 3 for stats in by_learner.values()):
+        print(f"{robot}: not every learner has three seeds at 100k in chapter 6's results; not compared")
+        continue
+    order = sorted(by_learner, key=lambda label: -by_learner[label].iqm)
+    print(f"{robot} at 100k, by IQM: " + " > ".join(f"{label} ({by_learner[label].iqm:,.0f})" for label in order))
+    print(f"  DDPG against TD3: {rank_comparison('DDPG', by_learner['DDPG'], 'TD3', by_learner['TD3'])}")
+    placings[robot] = ddpg_against_td3(by_learner["DDPG"], by_learner["TD3"])
+for task, placing in placings.items():
+    print(f"{task}: {placing}")
+if len(placings) == 3:
+    sides = {placing for placing in placings.values() if placing != "their seeds overlap"}
+    unordered = [task for task, placing in placings.items() if placing == "their seeds overlap"]
+    if len(sides) == 2:
+        print("the order flips between tasks: DDPG's place against TD3 is the task's, not the learners'")
+    elif not sides:
+        print("no task's seeds order DDPG and TD3")
+    elif not unordered:
+        print(f"the three tasks agree ({sides.pop()}): DDPG's place against TD3 on the biped is these learners' as set "
+              "up here, not only the biped's")
+    else:
+        print(f"no task orders them the other way, but the seeds on {' and '.join(unordered)} do not order them: "
+              f"chapter 6's robots do not contradict the biped's order and do not show it everywhere either")
+
+ddpg_defaults = DDPGConfig()
+assert (ddpg_defaults.batch_size, ddpg_defaults.tau, ddpg_defaults.noise) == (64, 0.001, "ou")
+
+# %% [markdown]
+# The paper gives no settings for its DDPG and TD3, so a difference in their order between its biped and ours may
+# come from the settings as much as from the robots: ours keep DDPG's own paper's (batch 64, $\tau = 0.001$, critic
+# weight decay, OU noise; asserted above) and TD3's authors' code's, with SAC's warm-up (chapter 6).
 #
 # ### The best learned gait
 #
