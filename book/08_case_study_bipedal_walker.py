@@ -464,7 +464,8 @@ else:
 # evaluates the deterministic policy every 5,000 steps on 10 episodes (their mean return and `success_rate`, the
 # share that succeed), logs every training episode, and exports its actor at the end. Each learner keeps its
 # defaults of chapter 6 (SAC's and DDPG's from their papers, TD3's from its authors' current code) except for the
-# warm-up: all three start with 5,000 uniformly random steps, so that they differ by their learning rule. The
+# warm-up: all three start with 5,000 uniformly random steps, so that they differ only by their learning rules and
+# each rule's own defaults (batch size, $\tau$, networks, learning rates, noise), not by the warm-up. The
 # paper trained each learner for 2,000 episodes; a budget of episodes would give a learner that falls early fewer
 # steps of experience than one that stands, so the plan fixes the steps instead, and the number of episodes is a
 # result. The checks below read the plan:
@@ -631,8 +632,8 @@ plt.show()
 # %% [markdown]
 # ### Tables 2 and 3, rebuilt
 #
-# For each learner and seed: the share of the budget done (the paper's Table 3 has such a column, "Training
-# Complete", 100% for each learner), the total reward of its training episodes over the whole budget (Table 2),
+# For each learner and seed: the share of the budget done (our reading of the paper's Table 3 column "Training
+# Complete", 100% for each learner, which it does not define), the total reward of its training episodes over the whole budget (Table 2),
 # their number, the training success rate eq. (success-rate) over all of them, random warm-up included (the paper's
 # Table 3), and the final evaluation's return and success rate; then the IQM over the seeds that completed the budget
 # (with three seeds, their mean) with its bootstrap interval (chapter 5; with three seeds, the whole range), and the
@@ -663,7 +664,8 @@ assert late_walker < 10  # single figures, however well it walks by the end
 # however many fit in our step budget here), with episodes of a length the paper does not state, so a total of
 # ours and one of the paper's are not in the same units; and the success rates are shares of episodes that pass a
 # criterion the paper does not define, so their levels are not comparable either. What can be compared is the
-# ranking: the paper orders the learners SAC > DDPG > TD3 on both tables, and the question that carries over is
+# ranking: the paper orders the learners SAC > DDPG > TD3 on both tables (SAC's total above DDPG's by only 1.6%,
+# close to a tie for single figures), and the question that carries over is
 # whether our learners come in the same order, and whether three seeds separate them. The sentences below are
 # generated from the committed numbers, over the seeds that completed the budget (a learner with fewer of them
 # than planned says how many; until two learners have some, they say "no order is read" and compare nothing):
@@ -716,14 +718,17 @@ print(f"three seeds against three, every seed of one above every seed of the oth
 # %% [markdown]
 # With three seeds a learner, complete separation of the seeds gives $p = 0.10$ in the exact two-sided rank test
 # (chapter 6), so no pair can be separated at 5%; where the sentences say the seeds overlap, these seeds do not order
-# the two learners at all, whatever their IQMs. The paper's figures are one run per learner and come with no spread
-# at all, so its ranking is one draw from each learner's distribution of outcomes: a ranking of ours that differs
-# from it does not contradict it unless our seeds separate the pair.
+# the two learners at all, whatever their IQMs. The paper reports single figures with no seeds or spread
+# (apparently one run each), so its ranking is one draw from each learner's distribution of outcomes on its robot.
+# Our runs cannot contradict it, being on another biped, with another success criterion and a budget of steps
+# instead of episodes; what they test is whether the paper's order holds on this biped with these settings, and
+# where our seeds separate a pair the other way (tentatively: $p = 0.10$), it does not.
 #
 # **DDPG against TD3, on other robots.** The paper puts DDPG second and TD3 third on its biped. The same DDPG and
 # TD3, with the same settings and warm-up, met on two MuJoCo robots in chapter 6, beside the same SAC (chapter 5's
-# runs); whether their order there is the biped's says whether DDPG's place here belongs to these learners as set
-# up or to the task. From chapter 6's committed runs at 100k steps, against the biped's final evaluation returns:
+# runs); whether their order there is our biped's suggests whether DDPG's place here comes with these learners as
+# set up or with the task. From chapter 6's committed runs at 100k steps, against our biped's final evaluation
+# returns at 200k:
 
 # %%
 CHAPTER6_LEARNERS = {"SAC": "ch05-robots-100k", "TD3": "ch06-td3-100k", "DDPG": "ch06-ddpg-100k"}
@@ -758,23 +763,32 @@ if len(placings) == 3:
     sides = {placing for placing in placings.values() if placing != "their seeds overlap"}
     unordered = [task for task, placing in placings.items() if placing == "their seeds overlap"]
     if len(sides) == 2:
-        print("the order flips between tasks: DDPG's place against TD3 is the task's, not the learners'")
+        print("the order flips between tasks: this suggests that DDPG's place against TD3 depends on the task")
     elif not sides:
         print("no task's seeds order DDPG and TD3")
     elif not unordered:
-        print(f"the three tasks agree ({sides.pop()}): DDPG's place against TD3 on the biped is these learners' as set "
-              "up here, not only the biped's")
+        print(f"the three tasks agree ({sides.pop()}): consistent with DDPG's place against TD3 on our biped coming "
+              "with these learners as set up here, not only with the biped (three tasks, each at p = 0.10)")
     else:
         print(f"no task orders them the other way, but the seeds on {' and '.join(unordered)} do not order them: "
-              f"chapter 6's robots do not contradict the biped's order and do not show it everywhere either")
+              f"chapter 6's robots do not contradict our biped's order and do not show it everywhere either")
 
 ddpg_defaults = DDPGConfig()
 assert (ddpg_defaults.batch_size, ddpg_defaults.tau, ddpg_defaults.noise) == (64, 0.001, "ou")
+budget_steps = max(item.steps for item in plan.items_of(LEARNERS["DDPG"]))
+for label in LEARNERS:
+    episodes = statistics["episodes"][label]
+    if episodes is not None:
+        per_episode = budget_steps / episodes.iqm
+        print(f"{label}: {per_episode:.0f} steps a training episode on average over the budget; "
+              f"{PAPER_BIPED_EPISODES:,} episodes at that length would be {PAPER_BIPED_EPISODES * per_episode:,.0f} steps")
 
 # %% [markdown]
-# The paper gives no settings for its DDPG and TD3, so a difference in their order between its biped and ours may
-# come from the settings as much as from the robots: ours keep DDPG's own paper's (batch 64, $\tau = 0.001$, critic
-# weight decay, OU noise; asserted above) and TD3's authors' code's, with SAC's warm-up (chapter 6).
+# A difference in the order of DDPG and TD3 between the paper's biped and ours may come from any of what differs:
+# the robots; the settings, which the paper does not give for its DDPG and TD3 (ours keep DDPG's own paper's: batch
+# 64, $\tau = 0.001$, critic weight decay, OU noise, asserted above; TD3's authors' code's; SAC's warm-up, chapter
+# 6); the budget's unit (2,000 episodes there, 200k steps here: printed above, what 2,000 episodes would be at
+# each of our learners' mean episode length); and the success criterion.
 #
 # ### The best learned gait
 #
@@ -867,12 +881,42 @@ else:
 #   deviation; DDPG keeps its paper's defaults and TD3 its authors' current code's (256-256 networks, where
 #   Fujimoto et al.'s paper had 400-300), both with SAC's 5,000-step warm-up (chapter 6). The paper gives no
 #   settings for DDPG and TD3, only that their networks follow Lillicrap et al.'s and Fujimoto et al.'s papers.
-# * **Until the runs are committed, the study supports nothing**: the notes above say which experiments are complete,
-#   partly run or not run yet; a seed still running is shown as far as it has come and enters no statistic, order or
-#   comparison; and no sentence of this chapter claims an order of the learners ahead of their seeds. When they are
-#   committed, three seeds a learner can order two learners only tentatively (complete separation, $p = 0.10$), and
-#   cannot order two whose seeds overlap; the paper's single run per learner cannot do either.
+# * **Three seeds order little.** A seed still running enters no statistic, order or comparison (the notes above
+#   say which experiments are complete); three seeds a learner order two learners only tentatively (complete
+#   separation, $p = 0.10$), and not at all where their seeds overlap; the paper's single figures can do neither.
 #
+# **What the committed seeds say**, in short, generated from the same statistics as the sentences above (each pair
+# on each of the four measures: every seed of one above every seed of the other, overlapping, or all equal):
+
+# %%
+MEASURES = ("total_reward", "success_rate", "final_return", "final_success_rate")
+
+
+def placing(a, b) -> str:
+    """'above', 'below', 'tie' or 'overlap': where learner a's seeds lie against b's."""
+    if set(a.returns) == set(b.returns) and len(set(a.returns)) == 1:
+        return "tie"
+    return "above" if a.worst > b.best else "below" if a.best < b.worst else "overlap"
+
+
+if any(statistics[field][label] is None for field in MEASURES for label in LEARNERS):
+    print("not every learner has complete seeds yet: no summary is drawn")
+else:
+    for a, b in (("SAC", "TD3"), ("SAC", "DDPG"), ("TD3", "DDPG")):
+        where = {field: placing(statistics[field][a], statistics[field][b]) for field in MEASURES}
+        counts = {kind: [OUTCOME_FIELDS[f] for f, w in where.items() if w == kind]
+                  for kind in ("above", "below", "overlap", "tie")}
+        parts = [f"every {a} seed above every {b} seed on {len(counts['above'])} of 4 measures" if counts["above"] else "",
+                 f"every {a} seed below every {b} seed on {', '.join(counts['below'])}" if counts["below"] else "",
+                 f"seeds overlapping on {', '.join(counts['overlap'])}" if counts["overlap"] else "",
+                 f"all seeds equal on {', '.join(counts['tie'])}" if counts["tie"] else ""]
+        print(f"{a} against {b}: " + "; ".join(part for part in parts if part))
+    episodes = statistics["episodes"]
+    print("training episodes within the budget (IQM): " +
+          ", ".join(f"{label} {episodes[label].iqm:,.0f}" for label in sorted(LEARNERS, key=lambda l: episodes[l].iqm)) +
+          " (a budget of steps: more episodes are shorter ones, and one shorter than Tf ended in a fall)")
+
+# %% [markdown]
 # ## Exercises
 #
 # `exercises/ch08_biped_walker.py` has three functions to write; grade them with

@@ -244,6 +244,8 @@ def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedS
                 f"are not compared.")
     if a.n_seeds < 2 or b.n_seeds < 2:
         return f"With {a.n_seeds} {name_a} and {b.n_seeds} {name_b} seed(s), the two are not compared."
+    if len(set(a.returns) | set(b.returns)) == 1:
+        return f"Every {name_a} and {name_b} seed gives {_figure(a.best)}: a tie, which no test can order."
     p = rank_test_p(a.returns, b.returns)
     if a.worst > b.best or b.worst > a.best:
         higher, lower = (name_a, name_b) if a.worst > b.best else (name_b, name_a)
@@ -568,7 +570,8 @@ PAPER_BIPED = {"SAC": {"total_reward": 384_752.98, "success_rate": 90.0},
                "DDPG": {"total_reward": 378_711.00, "success_rate": 45.0},
                "TD3": {"total_reward": 174_803.00, "success_rate": 20.0}}
 PAPER_BIPED_EPISODES = 2_000
-PAPER_BIPED_CONDITIONS = ("the paper: 2,000 training episodes per learner, one run each (no seeds, no spread), its own "
+PAPER_BIPED_CONDITIONS = ("the paper: 2,000 training episodes per learner, single figures (no seeds, no spread: "
+                          "apparently one run each), its own "
                           "biped in a simulator it does not name, Tf not stated; its Table 3 reports 'Training "
                           "Complete' 100% for each learner and defines no success criterion")
 EPISODE_LOG_COLUMNS = ("step", "return", "length", "terminated", "success")

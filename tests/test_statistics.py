@@ -320,6 +320,9 @@ def test_the_rank_comparison_names_both_learners_and_never_calls_three_seeds_sig
     assert "(DDPG: IQM 0.2)" in rare
     close = rank_comparison("SAC", seed_statistics([9.0, 12.0, 8.0]), "TD3", seed_statistics([6.1, 10.6, 9.4]))
     assert "(TD3: IQM 8.7, 6.1 to 10.6;" in close
+    tie = rank_comparison("SAC", seed_statistics([100.0] * 3), "TD3", seed_statistics([100.0] * 3))
+    assert tie == "Every SAC and TD3 seed gives 100: a tie, which no test can order."
+    assert "overlap" in rank_comparison("SAC", seed_statistics([100.0] * 3), "TD3", seed_statistics([100.0, 90.0, 100.0]))
     assert "(TD3: IQM -217, -300 to -100;" in rank_comparison("SAC", sac, "TD3", seed_statistics([-300.0, -250.0, -100.0]))
 
 
