@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -1196,6 +1196,8 @@ plot_robots(family, ["Hopper-v5"], "The policy family on Hopper-v5, 100k steps",
 # that pair is optimistic (it is the most extreme of three pairs). **What would count as evidence:** SAC's spread
 # smaller than TD3's, with TD3's highest and lowest settings completely separated and SAC's not; with three seeds a
 # setting, two settings whose seeds overlap are not separated, and a spread made of overlapping settings is noise.
+# The criterion was fixed before the runs; a separation says that the seeds order two settings, not that the
+# difference matters, so the lines under the verdict give its size in return (with the worst and best seed).
 
 # %%
 LEARNING_RATES = ["1e-4", "3e-4", "1e-3"]
@@ -1223,6 +1225,11 @@ if len(spreads) == 2 and not any(s.missing for s in spreads.values()):
     print(f"SAC's spread {spreads['SAC'].gap:,.0f} against TD3's {spreads['TD3'].gap:,.0f}; TD3's extreme settings "
           f"{'' if separated['TD3'] else 'not '}separated, SAC's {'' if separated['SAC'] else 'not '}separated: the "
           f"evidence for SAC's robustness {'holds' if holds else 'does not hold'} on Pendulum-v1")
+    for algo in ("SAC", "TD3"):  # how large the differences are in return, beside whether the seeds separate them
+        seeds = [(lr, r) for lr in LEARNING_RATES for r in sweep_stats[f"{algo} lr {lr}"].returns]
+        worst_lr, worst = min(seeds, key=lambda pair: pair[1])
+        print(f"  in return: {algo}'s settings' IQMs lie within {spreads[algo].gap:,.0f} of each other; its worst seed "
+              f"over all settings scored {worst:,.0f} (lr {worst_lr}), its best {max(r for _, r in seeds):,.0f}")
 else:
     print("SAC's and TD3's spreads are not compared until all six settings have committed results at 15k")
 
