@@ -355,8 +355,8 @@ def test_ctrl_c_stops_the_run_and_leaves_no_process_behind(tmp_path):
     try:
         _, stderr = script.communicate(timeout=90)
     except subprocess.TimeoutExpired:
-        script.kill()
-        pytest.fail("the script did not exit within 90 s of Ctrl-C")
+        os.killpg(script.pid, signal.SIGKILL)
+        pytest.fail(f"the script did not exit within 90 s of Ctrl-C; its stderr:\n{script.communicate()[1][-3000:]}")
     assert script.returncode != 0 and "KeyboardInterrupt" in stderr, stderr
     assert wait_until(lambda: not any(is_alive(pid) for pid in children), timeout=10), \
         [pid for pid in children if is_alive(pid)]
