@@ -78,9 +78,8 @@ def _check_biped_time_limit(env: gym.Env):
     """The biped's Tf is its own ``episode_seconds``; a shorter TimeLimit around it (``episode_seconds`` changed
     without ``max_episode_steps``, or a smaller ``max_episode_steps``) would end every episode before Tf, where
     success is decided, so no episode could ever succeed: refuse it instead of reporting SR = 0."""
-    from softac.envs.biped import BipedEnv  # imports MuJoCo only when the biped was made (its entry point did)
-
-    if "softac.envs.biped" not in sys.modules or not isinstance(env.unwrapped, BipedEnv):
+    biped = sys.modules.get("softac.envs.biped")  # loaded by the biped's entry point: absent, this is not the biped
+    if biped is None or not isinstance(env.unwrapped, biped.BipedEnv):
         return
     limit, tf_steps = env.spec.max_episode_steps if env.spec else None, env.unwrapped.max_episode_steps
     if limit is not None and limit < tf_steps:
