@@ -334,8 +334,11 @@ def start_script(tmp_path: Path):
     markers = tmp_path / "markers"
     markers.mkdir()
     # its own session, so that Ctrl-C can be sent to its whole process group as a terminal would
+    # SIGINT at its default, as in a terminal: a shell that starts pytest in the background (`cmd &`, nohup) leaves
+    # it ignored, and Python then installs no KeyboardInterrupt handler, so the script would never see the Ctrl-C
     script = subprocess.Popen([sys.executable, str(tmp_path / "script.py"), str(markers)], stderr=subprocess.PIPE,
-                              text=True, start_new_session=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+                              text=True, start_new_session=True, env={**os.environ, "OMP_NUM_THREADS": "1"},
+                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     sampler_started = wait_until(lambda: any(int(m.name) != script.pid for m in markers.iterdir()), timeout=60)
     if not sampler_started:
         script.kill()
