@@ -1043,7 +1043,7 @@ def run_progress(run: Run, results_root: Path = DEFAULT_RESULTS, root: Path | No
         source = published
     if source is None:
         return {"steps_done": 0, "wall_time_s": 0.0, "cpu_time_s": 0.0, "steps_per_s": None, "last_return": None,
-                "checkpoint": False, "returns": []}
+                "checkpoint": False, "checkpoint_steps": None, "returns": []}
     rows_file = results_root / f"{run.key}.csv"
     returns = [(int(float(row["step"])), float(row["return_mean"])) for row in csv.DictReader(rows_file.open())
                ] if rows_file.exists() else []
@@ -1054,7 +1054,9 @@ def run_progress(run: Run, results_root: Path = DEFAULT_RESULTS, root: Path | No
     own = done - run.start_steps if run.start_from and done else done  # a continuation's steps, not its source's
     rate = source.get("learning_steps_per_cpu_s") or (own / cpu if cpu and own > 10_000 else None)
     return {"steps_done": done, "wall_time_s": wall, "cpu_time_s": cpu, "steps_per_s": rate,
-            "last_return": last, "checkpoint": local is not None, "returns": returns}  # returns: (step, mean)
+            "last_return": last, "checkpoint": local is not None,
+            "checkpoint_steps": int(local.get("steps_done", 0)) if local is not None else None,
+            "returns": returns}  # returns: (step, mean)
 
 
 def _waiting(run: Run, progress: dict[str, dict]) -> bool:
@@ -1107,6 +1109,11 @@ def status_table(plan: Plan, root: Path | None = None) -> str:
         if not finished and done and not p["checkpoint"]:
             state = "restart"  # results measured, but no checkpoint on this machine to continue from
             left = item.steps / rate / 3600 if rate else float("nan")
+        elif not finished and p["checkpoint"] and p["checkpoint_steps"] < done:
+            # results measured further along (on another machine) than the checkpoint here, which the run
+            # continues from: what is left counts from the checkpoint
+            state = "restart"
+            left = (item.steps - max(p["checkpoint_steps"], begins)) / rate / 3600 if rate else float("nan")
         if finished:
             left = 0.0
         elif RunFiles(item.run, root).busy():

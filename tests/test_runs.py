@@ -289,6 +289,22 @@ def test_a_restarted_run_behind_its_published_results_counts_the_published_steps
     assert runs.run_progress(run, plan.results_root, tmp_path / "runs")["steps_done"] == 900  # caught up: its own
 
 
+def test_status_prices_a_run_whose_checkpoint_is_behind_its_published_results_from_the_checkpoint(tmp_path):
+    # published at 600 steps by another machine; this machine's checkpoint (a restart) is at 300 of 1,000
+    plan = runs.load_plan(write_plan(tmp_path, steps=1000), tmp_path / "results")
+    (tmp_path / "results" / "tiny").mkdir(parents=True)
+    (tmp_path / "results" / "tiny" / "Pendulum-v1_seed0.json").write_text(json.dumps(
+        {"steps_done": 600, "finished": False, "wall_time_s": 60.0, "cpu_time_s": 60.0,
+         "learning_steps_per_cpu_s": 10.0}))
+    folder = tmp_path / "runs" / "tiny" / "Pendulum-v1_seed0"
+    folder.mkdir(parents=True)
+    (folder / "progress.json").write_text(json.dumps({"steps_done": 300, "wall_time_s": 30.0, "cpu_time_s": 30.0,
+                                                      "learning_steps_per_cpu_s": 10.0}))
+    line = runs.status_table(plan, tmp_path / "runs").splitlines()[2]
+    assert "600 /" in line and " restart " in line and "partial" not in line
+    assert line.split()[-1] == f"{700 / 10 / 3600:.2f}"  # 700 steps left from the checkpoint, not 400 from 600
+
+
 def test_the_books_plan_lists_every_run_the_chapters_cite():
     plan = runs.load_plan()
     ch5 = {item.run.key for item in plan.items if item.chapter == 5}
