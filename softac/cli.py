@@ -82,6 +82,10 @@ def _train(args) -> int:
         overrides["random_steps"] = args.random_steps
     with user_input("invalid training settings"):
         config = ALGORITHMS[args.algo].config_class().from_dict(overrides)  # its own defaults, e.g. TD3Config
+    random_steps = getattr(config, "random_steps", 0)  # PPO has no random phase
+    if args.steps <= random_steps:  # every step would be a uniform random action, with no update: say so
+        raise CLIError(f"--steps {args.steps} lies within {args.algo}'s random phase of {random_steps:,} steps, so "
+                       "nothing would be learned: give more --steps, or a shorter --random-steps")
     out = args.out if args.out is not None else f"runs/{args.algo}"
     result = train(args.env_id, steps=args.steps, seed=args.seed, out=out, config=config,
                    eval_every=args.eval_every, eval_episodes=args.eval_episodes, device=args.device)

@@ -75,6 +75,8 @@ def test_evaluating_on_an_environment_with_other_action_bounds_is_one_error_line
     (["train", "--eval-episodes", "-1"], "--eval-episodes: must be at least 1"),
     (["train", "--random-steps", "-5"], "invalid SACConfig: random_steps must be >= 0, got -5"),
     (["train", "--device", "tpu"], "--device 'tpu'"),
+    (["train", "--steps", "5000"], "--steps 5000 lies within sac's random phase of 5,000 steps"),
+    (["train", "Hopper-v5", "--algo", "td3", "--steps", "15000"], "td3's random phase of 25,000 steps"),
     (["grade", "ch99"], "unknown chapter 'ch99'"),
     (["grade", "--target", "no/such/folder"], "no folder 'no/such/folder'"),
     (["evaluate"], "the following arguments are required: checkpoint"),
