@@ -38,6 +38,8 @@ CHROMIUM = check.find_chromium()
 needs_book = pytest.mark.skipif(bool(MISSING_EXTRA), reason=f"the [book] extra is not installed "
                                 f"({', '.join(MISSING_EXTRA)} missing): pip install -e \".[book]\"")
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH: apt-get install -y chromium")
+# Under pytest-xdist (`-n auto`, the default) every site test goes to one worker, which builds the site once.
+pytestmark = pytest.mark.xdist_group("site")
 
 
 @pytest.fixture(scope="module")
