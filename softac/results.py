@@ -243,7 +243,8 @@ def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedS
         return (f"{' and '.join(missing)} {'has' if len(missing) == 1 else 'have'} no seed at this step yet: the two "
                 f"are not compared.")
     if a.n_seeds < 2 or b.n_seeds < 2:
-        return f"With {a.n_seeds} {name_a} and {b.n_seeds} {name_b} seed(s), the two are not compared."
+        return (f"With {a.n_seeds} {name_a} and {b.n_seeds} {name_b} seed(s), the two are not compared yet: a rank "
+                f"test needs two seeds on each side.")
     if len(set(a.returns) | set(b.returns)) == 1:
         return f"Every {name_a} and {name_b} seed gives {_figure(a.best)}: a tie, which no test can order."
     p = rank_test_p(a.returns, b.returns)

@@ -126,7 +126,8 @@ def test_with_some_robots_and_one_sb3_seed_the_chapter_says_what_those_seeds_sup
     cheetah = line_starting(text, "HalfCheetah-v5 at 100,000 steps:")
     assert "IQM 3,000 over 3 seeds, 95% interval [2,600, 3,400]" in cheetah
     assert "The whole interval lies below Spinning Up's ~6,080, by 2,680" in cheetah
-    assert cheetah.endswith("With 3 softac and 1 SB3 seed(s), the two are not compared.")
+    assert cheetah.endswith("With 3 softac and 1 SB3 seed(s), the two are not compared yet: a rank test needs two "
+                            "seeds on each side.")
     assert "Mann-Whitney" not in cheetah and "zero-torque" not in cheetah
     ant = line_starting(text, "Ant-v5 at 100,000 steps:")
     assert "IQM 933 over 3 seeds" in ant and "Spinning Up's ~770 lies inside it" in ant
