@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -66,6 +66,8 @@
 import inspect
 import math
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -130,7 +132,7 @@ for name in [n for n in plan.experiments if plan.experiments[n].get("chapter") =
 # Two numbers describe such a loop. The **update-to-data ratio** $\kappa$ caps the learner: with $n$ transitions in,
 # it may have done at most
 #
-# $$ U_{\max}(n) = \big\lfloor \kappa\,(n - s_0) \big\rfloor, \qquad s_0 = \max(\text{random steps},\ \text{batch} - 1), \tag{update-to-data} $$
+# $$ U_{\max}(n) = \max\big(0, \lfloor \kappa\,(n - s_0) \rfloor\big), \qquad s_0 = \max(\text{random steps},\ \text{batch} - 1), \tag{update-to-data} $$
 #
 # updates ($\kappa = 1$ is the Trainer's count; `update_ratio=None` lets it run freely). The **policy lag** of
 # transition $i$ is how many updates old the weights that chose its action are when it reaches the buffer,
@@ -186,7 +188,10 @@ assert 0 <= run["policy_lag_max"] <= LEAD
 # waiting; the asynchronous learner with no cap (`update_ratio=None`) updates for as long as the robot moves.
 #
 # **Claim:** at the same 20 ms period, the synchronous loop does exactly one update per environment step and the
-# asynchronous learner more than one, while the sampler keeps the period: its steps take 20 ms on average, not more.
+# asynchronous learner more than one, while the sampler keeps the clock: its steps take the period plus the time the
+# policy takes to choose an action (the wrapper's period runs from the call of `step`), less than a quarter of a
+# period more. And the free learner's mean lag lies near its updates per step (between 0.8 times it and twice it plus
+# one; the reason is below the plot).
 
 # %%
 PERIOD = 0.020
@@ -230,7 +235,8 @@ print(f"asynchronous: learner busy {free_run['learner_busy']:.0%} of the time; s
       f"policy lag mean {free_run['policy_lag_mean']:.1f}, max {free_run['policy_lag_max']} updates, against "
       f"{asynchronous['updates per step']:.1f} updates per step")
 assert sync_updates[0] == learning_steps and asynchronous["updates per step"] > 1.0
-assert abs(asynchronous["step period (ms)"] - 1000 * PERIOD) < 0.25 * 1000 * PERIOD  # the clock kept, within 25%
+assert 1000 * PERIOD <= asynchronous["step period (ms)"] < 1.25 * 1000 * PERIOD  # the period, plus choosing the action
+assert 0.8 * asynchronous["updates per step"] <= free_run["policy_lag_mean"] <= 2 * asynchronous["updates per step"] + 1
 
 fig, axes = plt.subplots(1, 2, figsize=(10, 3.2))
 labels = ["synchronous", "asynchronous"]
@@ -245,9 +251,10 @@ plt.show()
 
 # %% [markdown]
 # The synchronous loop's steps take the period plus its update (the last column), and its one update per step is
-# all the learning a step gets; the free learner fills the period with updates, and its mean lag comes out close to
-# the updates it does per step (printed beside it): a transition reaches the buffer one control period after its
-# action was chosen, and the learner updated meanwhile. The weights that act are a control period behind, which is what "the robot does
+# all the learning a step gets; the free learner fills the period with updates, and its mean lag comes out near the
+# updates it does per step, a little above (printed beside it): a transition reaches the buffer about one step's time
+# after its action was chosen, the learner updating meanwhile, and the weights that chose it could already be up to an
+# update old, the learner reads new rows only between updates. The weights that act are a control period behind, which is what "the robot does
 # not wait" costs. What the tests pin (`tests/test_robot_async.py`, `tests/test_async_queue.py`): with $L = 0$ and
 # `weight_sync_every = 1` the asynchronous run is the Trainer's run with the same seed, bit for bit, and through the
 # run queue it publishes the synchronous run's evaluation rows; training goes on during resets; and the sampler is
@@ -399,7 +406,7 @@ plt.show()
 # changes have variance $\operatorname{Var}(\varepsilon_{t+1} - \varepsilon_t) = 2(1 - \rho)$, a tenth of white
 # noise's at $\rho = 0.9$. Pink noise (Eberhard et al. 2023) draws a whole sequence with power spectrum
 #
-# $$ S(f) \propto 1/f^{\beta}, \quad \beta = 1, \tag{colored-spectrum} $$
+# $$ S(f) \propto 1/f^{\nu}, \quad \nu = 1, \tag{colored-spectrum} $$
 #
 # by an inverse FFT of independent Gaussian coefficients, scaled by its exact standard deviation so that each
 # $\varepsilon_t$ is again $\mathcal N(0, 1)$.
@@ -440,9 +447,10 @@ print(inspect.getsource(SAC._act_one_numpy))
 # six standard errors; (b) OU's autocorrelation at lags 1, 5, 10 and 20 is $\rho^n$ within 0.03, white noise's is 0
 # within 0.03; (c) the action $\tanh(\mu + \sigma\varepsilon_t)$ at a fixed step $t = 500$ ($\mu = 0.3$,
 # $\sigma = 0.5$) follows the tanh-Gaussian law $\pi$ whose density SAC uses, by a Kolmogorov-Smirnov test
-# ($p > 0.001$) for the three, and does not ($p < 10^{-6}$) with DDPG's OU noise in its place; (d) the $\log\pi$
-# that `squashed_sample` returns for those actions equals `torch.distributions`' Normal density of $u$ minus
-# $\sum\log(1 - \tanh^2 u)$, computed independently.
+# ($p > 0.001$) for the three, and does not ($p < 10^{-6}$) with DDPG's OU noise in its place. And (d), a check of
+# the implementation rather than of the noise (it would hold for any $\varepsilon$ fed in, which is what "one fixed
+# function" above means): the $\log\pi$ that `squashed_sample` returns for those actions equals
+# `torch.distributions`' Normal density of $u$ minus $\sum\log(1 - \tanh^2 u)$, computed independently.
 
 # %%
 n_chains, horizon = (2_000, 1_000) if QUICK else (4_000, 1_000)
@@ -533,8 +541,11 @@ plt.show()
 #
 # Unlike the noise, the filter changes the robot's dynamics: the applied action depends on the past ones, and the
 # policy's observation does not show $y_{t-1}$, so the filtered robot is non-Markovian in its plain observation.
-# The filter's DC gain is 1 and its gain falls with frequency (below), so it removes jitter; the price is a lag, a
-# step command reaching $1 - 1/e$ of its value after $\tau = 16$ ms, two control periods. `LowPassAction` is the wrapper; `softac/Hopper-lowpass10hz-v0` the
+# The filter's DC gain is 1 and its gain falls with frequency (below), so it removes jitter; the price is a lag. The
+# wrapper applies over each period the value $y_t$ that the continuous filter reaches at the period's *end*, so it
+# runs about half a period ahead of a continuous actuator: a step command is applied at $1 - \beta = 40\%$ of its
+# size during the first period and at $1 - \beta^2 = 63\%$ during the second ($1 - 1/e$, reached by the continuous
+# filter only at $\tau = 16$ ms, the second period's end). `LowPassAction` is the wrapper; `softac/Hopper-lowpass10hz-v0` the
 # registered variant the run plan trains on.
 
 # %%
@@ -576,10 +587,10 @@ assert math.isclose(gain(half_power) ** 2, 0.5, rel_tol=1e-9) and abs(half_power
 # %% [markdown]
 # ### Measuring smoothness
 #
-# Two numbers per episode of actions $a_1, \dots, a_T$ (in normalised units, $[-1, 1]$ per dimension; Hopper's box is
+# Two numbers per episode of actions $a_1, \dots, a_N$ (in normalised units, $[-1, 1]$ per dimension; Hopper's box is
 # that already):
 #
-# $$ J = \frac{1}{(T-1)\,A} \sum_{t=1}^{T-1} \sum_{i=1}^{A} (a_{t+1,i} - a_{t,i})^2, \tag{jitter} $$
+# $$ J = \frac{1}{(N-1)\,A} \sum_{t=1}^{N-1} \sum_{i=1}^{A} (a_{t+1,i} - a_{t,i})^2, \tag{jitter} $$
 #
 # the mean squared change from one step to the next, and the share of the actions' fluctuation power above a cut-off
 # frequency $f_c$, from each dimension's FFT $X_i$ after removing its episode mean,
@@ -587,7 +598,7 @@ assert math.isclose(gain(half_power) ** 2, 0.5, rel_tol=1e-9) and abs(half_power
 # $$ \mathrm{HF} = \frac{\sum_i \sum_{f_k > f_c} w_k |X_i(f_k)|^2}{\sum_i \sum_k w_k |X_i(f_k)|^2}, \tag{high-frequency-share} $$
 #
 # with $w_k$ counting each frequency's two signs. White noise of variance $v$ has $J = 2v$ and
-# $\mathrm{HF} \approx (f_N - f_c)/f_N$, with $f_N = 1/(2T)$ the Nyquist frequency: checked below on 20,000 samples,
+# $\mathrm{HF} \approx (f_{\mathrm{Nyq}} - f_c)/f_{\mathrm{Nyq}}$, with $f_{\mathrm{Nyq}} = 1/(2T)$ the Nyquist frequency at control period $T$: checked below on 20,000 samples,
 # within 3%. We take $f_c = 10$ Hz, the filter's cut-off.
 
 # %%
@@ -597,7 +608,7 @@ CUTOFF = 10.0
 white = np.random.default_rng(1).normal(0.0, 0.5, (20_000, 3))
 nyquist = 0.5 / HOPPER_DT
 print(f"white noise, variance 0.25: jitter {metrics.action_jitter(white):.4f} (2v = 0.5), high-frequency share "
-      f"{metrics.high_frequency_share(white, CUTOFF, HOPPER_DT):.4f} ((f_N - f_c) / f_N = "
+      f"{metrics.high_frequency_share(white, CUTOFF, HOPPER_DT):.4f} ((f_Nyq - f_c) / f_Nyq = "
       f"{(nyquist - CUTOFF) / nyquist:.4f})")
 assert abs(metrics.action_jitter(white) / 0.5 - 1) < 0.03
 assert abs(metrics.high_frequency_share(white, CUTOFF, HOPPER_DT) / ((nyquist - CUTOFF) / nyquist) - 1) < 0.03
@@ -742,7 +753,9 @@ print("plotted:", drawn)
 # %% [markdown]
 # When the pink-noise and filtered runs have exported their actors, their own exploration can be measured the same
 # way: the trained pink actor sampling with pink noise (its config's) and the filtered actor behind its filter,
-# against chapter 5's white actors sampling with white noise, on the same initial states.
+# against the white-noise actors trained by the same code on the same seeds (`ch06-twin-q`'s, exported for this)
+# sampling with white noise, on the same initial states. Chapter 5's actors, which Experiment 4 used, were made by
+# earlier code: they serve to compare explorations on one fixed actor, not trained actors with each other.
 
 # %%
 trained_smooth = {"pink noise": ("ch07-pink-noise", "pink"), "10 Hz filter": ("ch07-lowpass", "white, 10 Hz filter")}
@@ -756,10 +769,14 @@ for label, (name, kind) in trained_smooth.items():
         results = smoothness_rows(trained, seed, kinds=(kind,))[kind]
         print(f"{name} seed {seed} ({kind} sampling): return {np.mean([r['return'] for r in results]):,.0f}, jitter "
               f"{np.mean([r['jitter'] for r in results]):.4f}, HF share {np.mean([r['hf'] for r in results]):.3f}")
-for seed, rows in smoothness.items():
-    print(f"chapter 5 seed {seed} (white sampling): return {np.mean([r['return'] for r in rows['white']]):,.0f}, "
-          f"jitter {np.mean([r['jitter'] for r in rows['white']]):.4f}, "
-          f"HF share {np.mean([r['hf'] for r in rows['white']]):.3f}")
+white_actors = {seed: path for (env_id, seed), path in exported_actors(plan, "ch06-twin-q").items()
+                if env_id == "Hopper-v5"}
+if not white_actors:
+    print("ch06-twin-q: no exported actor yet, no white-noise reference to measure")
+for seed, path in sorted(white_actors.items()):
+    results = smoothness_rows(SAC.load_actor(path), seed, kinds=("white",))["white"]
+    print(f"ch06-twin-q seed {seed} (white sampling): return {np.mean([r['return'] for r in results]):,.0f}, jitter "
+          f"{np.mean([r['jitter'] for r in results]):.4f}, HF share {np.mean([r['hf'] for r in results]):.3f}")
 
 # %% [markdown]
 # ## 3. Low-latency inference
@@ -776,7 +793,9 @@ for seed, rows in smoothness.items():
 # %%
 print(inspect.getsource(deploy.export_policy))
 print(inspect.getsource(deploy.NumpyPolicy._act_one))
-assert "import torch" not in inspect.getsource(deploy)  # the robot's side needs numpy and json only
+no_torch = subprocess.run([sys.executable, "-c", "import sys; sys.modules['torch'] = None; import softac.robot.deploy"],
+                          capture_output=True, text=True)  # torch made unimportable: the module must load without it
+assert no_torch.returncode == 0, no_torch.stderr  # the robot's side needs numpy and json only
 
 # %% [markdown]
 # ### Experiment 5: the exported policy is the agent's, and how long a call takes
@@ -938,7 +957,7 @@ for t in range(5):
 # `ch07-delay1` trains SAC on the delayed Hopper with the plain 11-number observation, `ch07-delay1-history4` with the
 # 56-number history, three seeds of 100k steps each; SAC on the undelayed Hopper-v5 by the same code and seeds
 # (`ch06-twin-q`) says what the delay costs.
-# There is no prediction to confirm: the history restores the Markov property but quadruples the input, and at one
+# There is no prediction to confirm: the history restores the Markov property but makes the input about five times as long (56 numbers against 11), and at one
 # step of 8 ms the missing action may matter little to a learner that sees the joint velocities. The reading below is
 # generated from the committed numbers, whichever way they go.
 
@@ -1257,7 +1276,9 @@ else:
 # `OMP_NUM_THREADS=1 python benchmarks/robustness.py book/results/mujoco/Ant-v5_seed*_actor.pt
 # book/results/ch07_td3_ant/Ant-v5_seed*_actor.pt`. Two learners' returns also differ on the nominal robot, so what
 # bears on robustness is how each falls from its own nominal return as the size grows; three actors each cannot make
-# that a significant difference.
+# that a significant difference. Ant's return pays 1 a step for staying healthy, so an actor that stops walking but
+# stands keeps much of it: the distance walked (the final $x$) is printed beside the return, each as a share of its
+# own nominal value.
 
 # %%
 print(experiment_state(plan, "ch07-td3-ant").note())
@@ -1278,10 +1299,17 @@ if td3_actors and ant_actors:
             ax.plot(sizes[order], means.mean(axis=0)[order], "o-", color=colour,
                     label=f"{label}, seeds {sorted(by_seed)}")
             ax.fill_between(sizes[order], means.min(axis=0)[order], means.max(axis=0)[order], color=colour, alpha=0.2)
-            kept = means[:, -1] / np.maximum(means[:, 0], 1e-9)  # column 0: nominal; the last: the largest size
-            print(f"{kind:<9} {label}: nominal {means[:, 0].mean():,.0f}, at size {sizes[-1]:g} "
-                  f"{means[:, -1].mean():,.0f} (kept {np.mean(kept):.0%} of its own nominal return, "
-                  f"over {len(by_seed)} actor(s))")
+            walked = np.array([[np.mean(c["nominal"].final_info[0]), np.mean(c[kind].final_info[-1])]
+                               for c in by_seed.values()])  # final x (m): nominal, and at the largest size
+
+            def kept(ratio_of: np.ndarray, what: str) -> str:  # column 0: nominal; the last: the largest size
+                if np.any(ratio_of[:, 0] <= 0):
+                    return f"a nominal {what} not above 0: no ratio"
+                return f"kept {np.mean(ratio_of[:, -1] / ratio_of[:, 0]):.0%} of its own nominal {what}"
+
+            print(f"{kind:<9} {label}: nominal return {means[:, 0].mean():,.0f}, at size {sizes[-1]:g} "
+                  f"{means[:, -1].mean():,.0f} ({kept(means, 'return')}); walked {walked[:, 0].mean():.1f} m "
+                  f"nominal, {walked[:, 1].mean():.1f} m ({kept(walked, 'distance')}); over {len(by_seed)} actor(s)")
         ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
         ax.xaxis.label.set_size(7)
     axes[0].set_ylabel("return")

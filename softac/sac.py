@@ -85,8 +85,8 @@ class SACConfig(FromDict):
     # rounding, ~1.35x faster on the CPU: benchmarks/speed.py) where it applies, else SAC.update; False: SAC.update
     fused_update: bool = True
     # chapter 7, the eps of the exploration action tanh(mu + sigma eps) (softac.robot.noise): "white" (the paper's,
-    # independent at every step), "ou" (an AR(1) with lag-1 correlation ou_correlation) or "pink" (a 1/f^beta
-    # sequence of noise_horizon steps, beta = noise_exponent); each N(0, I) at every step. Our values, not the paper's
+    # independent at every step), "ou" (an AR(1) with lag-1 correlation ou_correlation) or "pink" (a 1/f^nu
+    # sequence of noise_horizon steps, nu = noise_exponent); each N(0, I) at every step. Our values, not the paper's
     exploration_noise: str = "white"
     ou_correlation: float = 0.9
     noise_exponent: float = 1.0

@@ -27,6 +27,8 @@ WRONG_ANSWERS = [
      "if not 0.0 <= rho < 1.0:", "if rho < 0.0 or rho >= 1.0:"),
     ("ou_step", "the two coefficients swapped: sqrt(1 - rho^2) on eps, rho on the innovation", OU,
      "return np.sqrt(1.0 - rho**2) * eps + rho * xi"),
+    ("ou_step", "the new noise written into the caller's eps in place (right values, the caller's array lost)", OU,
+     "eps *= rho\n    eps += np.sqrt(1.0 - rho**2) * xi\n    return eps"),
     ("history_state", "newest first", OBS + "\n    " + ACT,
      OBS.replace("range(t - k + 1, t + 1)", "range(t, t - k, -1)") + "\n    "
      + ACT.replace("range(t - k, t)", "range(t - 1, t - k - 1, -1)")),
@@ -87,3 +89,20 @@ def test_the_fall_steps_are_in_the_relabelling_data():
 
     data = _hopper_transitions()
     assert 0 < (data["reward_survive"] == 0).sum() < len(data["old"]) and set(data["reward_survive"]) == {0.0, 1.0}
+
+
+@pytest.mark.parametrize("old,new", [
+    (OU, OU + ".astype(np.float32)"),
+    ("return np.concatenate(obs + act)", "return np.concatenate(obs + act).astype(np.float32)"),
+    (NEW, NEW + ".astype(np.float32)")], ids=["ou_step", "history_state", "relabel_rewards"])
+def test_a_right_answer_in_float32_passes(tmp_path, old, new):
+    """Nothing asks for float64: an answer rounded to float32 (as softac's own noise is) is still right."""
+    results = grade_edited(tmp_path, "ch07", SOLUTION, old, new)
+    assert all(r.status == grading.PASSED for r in results.values()), {n: r.detail for n, r in results.items()}
+
+
+def test_a_miss_smaller_than_printing_shows_says_by_how_much(tmp_path):
+    """Printed arrays round: a miss of 1e-4 would read 'expected [1., -1.2], got [1., -1.2]' without its size."""
+    results = grade_edited(tmp_path, "ch07", SOLUTION, OU, OU + " + 1e-4")
+    detail = results["ou_step"].detail
+    assert results["ou_step"].status == grading.FAILED and "largest difference 0.0001" in detail, detail

@@ -97,7 +97,7 @@ def test_bad_noise_parameters_are_errors():
         OrnsteinUhlenbeckNoise(2, 1.0, np.random.default_rng(0))
     with pytest.raises(ValueError, match="horizon"):
         ColoredNoise(2, 1.0, 1, np.random.default_rng(0))
-    with pytest.raises(ValueError, match="beta"):
+    with pytest.raises(ValueError, match="spectral exponent"):
         ColoredNoise(2, -1.0, 10, np.random.default_rng(0))
     for field, value in [("exploration_noise", "brown"), ("ou_correlation", 1.0), ("noise_exponent", float("nan")),
                          ("noise_horizon", 1)]:

@@ -75,7 +75,12 @@ def expect_close(what: str, got, expected, atol: float = 1e-6, rtol: float = 1e-
     if got_arr.shape != exp_arr.shape:
         raise Mismatch(f"{what} (shape)", exp_arr.shape, got_arr.shape)
     if not np.allclose(got_arr, exp_arr, atol=atol, rtol=rtol, equal_nan=False):
-        raise Mismatch(what, exp_arr, got_arr)
+        # printed arrays round: say by how much they differ, so that a rounding-size miss does not read as a match
+        excess = np.abs(got_arr - exp_arr) - (atol + rtol * np.abs(exp_arr))
+        worst = np.unravel_index(np.nanargmax(np.where(np.isnan(excess), np.inf, excess)), excess.shape)
+        difference = abs(got_arr[worst] - exp_arr[worst])
+        raise Mismatch(f"{what} (largest difference {difference:.3g}, allowed {atol:g} + {rtol:g} x |expected|)",
+                       exp_arr, got_arr)
 
 
 def find_module_file(target: str | Path, chapter: str) -> Path:

@@ -13,7 +13,7 @@ def check_ou_step(mod):
     from softac.robot.noise import OrnsteinUhlenbeckNoise
 
     expect_close("ou_step([1, -2], [0.5, 0], rho=0.6): 0.6 eps + 0.8 xi", mod.ou_step(np.array([1.0, -2.0]),
-                 np.array([0.5, 0.0]), 0.6), [1.0, -1.2], atol=1e-12, rtol=0)
+                 np.array([0.5, 0.0]), 0.6), [1.0, -1.2], atol=1e-6, rtol=0)  # float32 answers pass
     for rho in (0.0, 0.3, 0.9, 0.99):
         for shape in ((5,), (4, 3)):
             size = int(np.prod(shape))
@@ -33,13 +33,24 @@ def check_ou_step(mod):
     if abs(chains.var() - 1.0) > 0.05:
         raise Mismatch("the variance over 20,000 chains after 100 steps at rho=0.9, started from N(0, 1)", 1.0,
                        round(float(chains.var()), 4))
-    for rho in (1.0, -0.1, 1.5, float("nan")):  # nan: a check written as rho < 0 or rho >= 1 lets it through
+    # Outside [0, 1) the recursion still keeps the variance at 1, but it is no Ornstein-Uhlenbeck noise:
+    # rho = exp(-theta T) > 0, and rho < 0 alternates sign (more jitter than white noise); rho = 1 never forgets
+    # (each chain a constant); |rho| > 1 has no real sqrt(1 - rho^2). nan: a check written as rho < 0 or rho >= 1
+    # lets it through.
+    why = {1.0: "rho = 1 never forgets: each chain stays where it started", -0.1: "a negative rho is no "
+           "exp(-theta T): the noise alternates sign, more jittery than white", 1.5: "|rho| > 1: sqrt(1 - rho^2) is "
+           "not real", float("nan"): "rho is nan"}
+    for rho, reason in why.items():
         try:
             got = mod.ou_step(np.zeros(3), np.zeros(3), rho)
         except ValueError:
             continue
-        raise Mismatch(f"ou_step with rho={rho} (outside [0, 1): no stationary law with variance 1)", "a ValueError",
-                       got)
+        raise Mismatch(f"ou_step with rho={rho} (outside [0, 1): {reason})", "a ValueError", got)
+    eps, xi = np.array([0.5, -1.0]), np.array([1.0, 2.0])
+    mod.ou_step(eps, xi, 0.5)
+    if not (np.array_equal(eps, [0.5, -1.0]) and np.array_equal(xi, [1.0, 2.0])):
+        raise Mismatch("ou_step's inputs after the call (it should return the new noise, not write into eps or xi: "
+                       "the caller may still need them)", "eps and xi unchanged", f"eps {eps}, xi {xi}")
 
 
 @lru_cache(maxsize=1)
@@ -77,7 +88,7 @@ def check_history_state(mod):
             (3, 2): [3, 30, 4, 40, 0.2, 0.3], (1, 1): [2, 20, 0.1]}
     for (t, k), expected in hand.items():
         expect_close(f"history_state at t={t}, k={k} of o = {observations.tolist()}, a = {actions.ravel().tolist()}",
-                     mod.history_state(observations, actions, t, k), expected, atol=1e-12, rtol=0)
+                     mod.history_state(observations, actions, t, k), expected, atol=1e-6, rtol=0)
     for env_id, observations, actions, states in _history_episodes():
         for k, by_step in states.items():
             for t, expected in enumerate(by_step):
@@ -118,9 +129,9 @@ def check_relabel_rewards(mod):
     falls = int(np.sum(data["reward_survive"] == 0))
     got = mod.relabel_rewards(data["old"].copy(), data["x_velocity"].copy(), data["act"].copy(), 1.0)
     expect_close(f"the new rewards at v* = 1 m/s of {len(data['old'])} replayed Hopper-v5 transitions ({falls} of them "
-                 "falls, where h = 0): softac/Hopper-speed1-v0's own", got, data["new"], atol=1e-7, rtol=0)
+                 "falls, where h = 0): softac/Hopper-speed1-v0's own", got, data["new"], atol=1e-5, rtol=0)
     info = {"x_velocity": data["x_velocity"], "reward_survive": data["reward_survive"]}
     for target in (0.0, 2.5, -0.5):
         expected = LocomotionReward(target_speed=target)(data["obs"], data["act"], data["next_obs"], info)
         got = mod.relabel_rewards(data["old"].copy(), data["x_velocity"].copy(), data["act"].copy(), target)
-        expect_close(f"the new rewards at v* = {target} m/s of the same transitions", got, expected, atol=1e-7, rtol=0)
+        expect_close(f"the new rewards at v* = {target} m/s of the same transitions", got, expected, atol=1e-5, rtol=0)

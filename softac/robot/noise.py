@@ -7,15 +7,16 @@ sequence that is correlated in time but whose *marginal* is N(0, I) at every ste
 
 * ``OrnsteinUhlenbeckNoise``: the stationary AR(1) process eps_{t+1} = rho eps_t + sqrt(1 - rho^2) xi_t,
   xi_t ~ N(0, I), started at eps_0 ~ N(0, I)  (eq. standard-ou). Its lag-n autocorrelation is rho^n.
-* ``ColoredNoise``: Gaussian noise with power spectrum S(f) ~ 1/f^beta  (eq. colored-spectrum), generated one
-  sequence of ``horizon`` steps at a time by an inverse FFT and scaled by its exact standard deviation; beta = 1 is
+* ``ColoredNoise``: Gaussian noise with power spectrum S(f) ~ 1/f^nu  (eq. colored-spectrum; nu: ``exponent``), generated one
+  sequence of ``horizon`` steps at a time by an inverse FFT and scaled by its exact standard deviation; nu = 1 is
   pink noise (Eberhard et al. 2023, "Pink Noise Is All You Need", who use it for SAC's action noise, one
-  sequence per episode), beta = 0 white, beta = 2 red (Brownian-like).
+  sequence per episode), nu = 0 white, nu = 2 red (Brownian-like).
 
 Why log pi stays correct. ``softac.distributions.squashed_sample`` computes log pi(y|s) from eps by the change of
-variables through the bijection eps -> u = mu + sigma eps -> y = tanh(u). That formula needs only that eps_t is
-N(0, I), which holds for every step t here: the density pi(.|s_t) of the policy, which SAC's losses use, is the
-same function as with white noise; only the joint law of (eps_1, ..., eps_T) over time is correlated.
+variables through the bijection eps -> u = mu + sigma eps -> y = tanh(u): one fixed function of (eps, mu, sigma),
+whatever noise is fed in. What needs eps_t ~ N(0, I) is that the explored action's law at a given (mu, sigma) be
+pi(.|s_t), the policy whose density that is and which SAC's losses use; it holds at every step t here, and only
+the joint law of (eps_1, ..., eps_T) over time is correlated.
 
 What this does *not* claim: given the state s_t, eps_t is no longer independent of the past (the state depends
 on the earlier eps through the earlier actions, and so does eps_t), so the behaviour that collects the data is a
@@ -95,7 +96,7 @@ def colored_noise(exponent: float, horizon: int, size: int, rng: np.random.Gener
     """A stationary Gaussian sequence (horizon, size) with power spectrum ~ 1/f^exponent and N(0, 1) at every step.
 
     Each dimension is the inverse real FFT of independent complex Gaussian coefficients c_k = s_k (a_k + i b_k),
-    s_k = f_k^(-exponent / 2)  (eq. colored-spectrum). The zero-frequency amplitude, which 1/f^beta makes infinite,
+    s_k = f_k^(-exponent / 2)  (eq. colored-spectrum). The zero-frequency amplitude, which 1/f^nu makes infinite,
     takes that of the lowest frequency 1 / horizon. Then x_t = (1/T) [s_0 a_0 + 2 sum_k s_k (a_k cos - b_k sin)
     + s_{T/2} a_{T/2} (-1)^t] has the same variance at every t, (s_0^2 + 4 sum_k s_k^2 + s_{T/2}^2) / T^2 (the
     middle sum over 0 < k < T/2; the Nyquist term only for even T, with b_{T/2} = 0), and dividing by its square
@@ -103,7 +104,7 @@ def colored_noise(exponent: float, horizon: int, size: int, rng: np.random.Gener
     if horizon < 2:
         raise ValueError(f"a colored noise sequence needs horizon >= 2 steps, got {horizon}")
     if not (math.isfinite(exponent) and exponent >= 0):
-        raise ValueError(f"the spectral exponent beta must be finite and >= 0, got {exponent}")
+        raise ValueError(f"the spectral exponent must be finite and >= 0, got {exponent}")
     frequencies = np.fft.rfftfreq(horizon)  # cycles per step, 0 ... 1/2
     frequencies[0] = frequencies[1]  # the lowest resolvable frequency stands in for f = 0
     amplitude = frequencies ** (-exponent / 2.0)
@@ -121,7 +122,7 @@ def colored_noise(exponent: float, horizon: int, size: int, rng: np.random.Gener
 
 
 class ColoredNoise:
-    """eps_t from a 1/f^beta Gaussian sequence of ``horizon`` steps per dimension, N(0, 1) at every step
+    """eps_t from a 1/f^nu Gaussian sequence of ``horizon`` steps per dimension, N(0, 1) at every step
     (``colored_noise``). A new sequence starts when one is used up and at every ``reset`` (an episode's end), so
     with horizon = the episode length each episode gets one sequence, as in Eberhard et al. 2023."""
 
