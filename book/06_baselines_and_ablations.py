@@ -793,15 +793,21 @@ plot_robots(ablations, ["Hopper-v5"], "Hopper-v5 ablations, 100k steps", xmax=10
 #
 # the critic as the actor uses it (a single critic: itself; each member's mean is reported too). The mean of $b_t$
 # estimates the critic's mean error over the states and actions the policy visits, because $G^{\mathrm{soft}}_t$ of a
-# terminated episode is an unbiased sample of $Q^\pi(s_t, a_t)$ for the policy and temperature at the measurement. That
+# terminated episode is an unbiased sample of $Q^\pi(s_t, a_t)$ for the policy and temperature at the measurement,
+# provided that whether state $t$ is counted does not depend on what happens after it (below). That
 # error is not only the overestimation of maximising over a noisy critic: a critic that lags behind a policy that is
 # still improving carries the lag too, in both arms of the comparison. A time limit cuts the sum (training bootstraps
 # there, so $Q^\pi$ has no horizon): a state $T - t$ steps before the cut misses the tail $\gamma^{T-t} V(s_T)$, with
 # $V(s_T) = \mathbb E[Q^\pi(s_T, a) - \alpha\log\pi(a \mid s_T)]$ the soft value there, and that is more than 1% of
 # $V(s_T)$ unless $T - t \ge H = \lceil \log 0.01 / \log\gamma \rceil$, which is 459 at $\gamma = 0.99$. So the
-# measurement counts every state of a terminated episode (also one that terminates on the time limit's last step) and,
-# of a truncated one, only the states at least $H$ steps before the cut: a Hopper episode that keeps its balance for
-# all 1,000 steps contributes its first 542 (both numbers are computed in Experiment 6).
+# measurement counts, in *every* episode, only the states at least $H$ steps before the time limit: the first 542 of
+# Hopper's 1,000 (both numbers are computed in Experiment 6). A terminated episode's later returns are complete, but
+# counting them only when the episode terminated would pick, among the late states, those whose futures went badly
+# (the episode that survives is cut and loses them): the returns would be biased low and the bias high. For a perfect
+# critic, reward 1 a step and a termination hazard of 0.1% a step, 1,500 simulated episodes of Hopper's limit
+# (`tests/test_diagnostics.py`) measure $+2.7\%$ of $Q$ with that selection and $-0.1\%$ with the rule used here (the
+# test asserts above 1.5%, and within 1% of zero). What remains is the tail: it caps how far above zero a perfect
+# critic's bias can be measured at $0.01\,V(s_T)$.
 #
 # Every evaluation of `ch06-single-q` and `ch06-twin-q` (every 5k steps) adds 10 such episodes on the evaluation's
 # environment, reset with seeds of their own, with the sampling noise drawn inside a fork of torch's generator, seeded
@@ -821,11 +827,14 @@ for piece in [discounted_returns, counted_states, overestimation_from, overestim
 # Episode A terminates after 3 steps with rewards $1, 2, 3$, and its actions have $\log\pi = -50, -20, -40$; at
 # $\gamma = 0.5$ and $\alpha = 0.2$ the bonuses $-\alpha\log\pi$ are $10, 4, 8$. By hand, eq. (soft-mc-return):
 # $G^{\mathrm{soft}}_2 = 3$, $G^{\mathrm{soft}}_1 = 2 + 0.5\,(8 + 3) = 7.5$, $G^{\mathrm{soft}}_0 = 1 + 0.5\,(4 + 7.5) =
-# 6.75$, where counting the first action's bonus as well would give 16.75. Episode B is cut by a time limit after 6
-# steps of reward 1 and $\log\pi = 0$; with a tail tolerance of 0.1, $H = \lceil \log 0.1 / \log 0.5 \rceil = 4$, so
-# only its first three states count. **Claims:** `overestimation_from` gives these soft returns and counts these 6
-# states; two critics that differ from the soft returns by $+c$ and by $+c + 1$ give a bias of exactly $c$ (the minimum
-# is the first); and the bias measured against the plain return instead is not $c$.
+# 6.75$, where counting the first action's bonus as well would give 16.75. Episode B is cut by the time limit of 6
+# steps after 6 steps of reward 1 and $\log\pi = 0$; with a tail tolerance of 0.1, $H = \lceil \log 0.1 / \log 0.5
+# \rceil = 4$, so only its first three states count; episode A keeps all three of its own, each at least 4 steps before
+# the limit. **Claims:** `overestimation_from` gives these soft returns and counts these 6 states; whether a state
+# counts does not depend on how its episode went on (an episode that terminated after 5 steps counts the same first
+# three states as the cut one, and not its last two, although their returns are complete); two critics that differ
+# from the soft returns by $+c$ and by $+c + 1$ give a bias of exactly $c$ (the minimum is the first); and the bias
+# measured against the plain return instead is not $c$.
 
 # %%
 hand_gamma, hand_alpha, tolerance = 0.5, 0.2, 0.1
@@ -833,18 +842,22 @@ episode_a = Episode(np.zeros((3, 1)), np.zeros((3, 1)), np.array([1.0, 2.0, 3.0]
                     terminated=True, truncated=False)
 episode_b = Episode(np.zeros((6, 1)), np.zeros((6, 1)), np.ones(6), np.zeros(6), terminated=False, truncated=True)
 soft_a = discounted_returns(episode_a.rewards, hand_gamma, -hand_alpha * episode_a.log_pi)
-kept_b = counted_states(6, True, hand_gamma, tolerance)
+HAND_LIMIT = 6
+kept_b = counted_states(6, time_limit=HAND_LIMIT, cut=True, gamma=hand_gamma, tail_tolerance=tolerance)
+kept_terminated = counted_states(5, time_limit=HAND_LIMIT, cut=False, gamma=hand_gamma, tail_tolerance=tolerance)
 print("soft returns of episode A:", soft_a.tolist(), "| states of episode B counted:", kept_b.astype(int).tolist(),
+      "| of an episode terminated after 5 steps:", kept_terminated.astype(int).tolist(),
       f"(H = {tail_horizon(hand_gamma, tolerance)})")
 assert soft_a.tolist() == [6.75, 7.5, 3.0] and kept_b.tolist() == [True] * 3 + [False] * 3
-hopper_counted = counted_states(1000, True, 0.99).sum()  # a Hopper episode cut by the time limit, gamma = 0.99
+assert kept_terminated.tolist() == [True] * 3 + [False] * 2  # the rule does not look at the episode's end
+hopper_counted = counted_states(1000, time_limit=1000, cut=True, gamma=0.99).sum()  # Hopper's limit, gamma = 0.99
 print(f"at gamma = 0.99: H = {tail_horizon(0.99)}, so a 1,000-step episode cut by the time limit counts its first "
       f"{hopper_counted} states")
 assert tail_horizon(0.99) == 459 and hopper_counted == 542  # the numbers in the prose above
 c = 2.0
 true_soft = [soft_a, discounted_returns(episode_b.rewards, hand_gamma)]  # episode B: log pi = 0, so soft = plain
 biased = [np.stack([g + c, g + c + 1.0]) for g in true_soft]
-measured = overestimation_from([episode_a, episode_b], biased, hand_gamma, hand_alpha, tolerance)
+measured = overestimation_from([episode_a, episode_b], biased, hand_gamma, hand_alpha, tolerance, HAND_LIMIT)
 print(f"a critic wrong by +{c}: bias {measured.bias:.6f} over {measured.n_states} states; against the plain return "
       f"instead: {measured.q_estimate - measured.mc_return:.4f}")
 assert measured.n_states == 6 and math.isclose(measured.bias, c)
@@ -1284,7 +1297,7 @@ plt.show()
 #   the families, not about learning: at a given mean action both can spread about as far (within 0.1 nats), the
 #   Beta reaches closer to a bound at the same entropy, and only the tanh-Gaussian can pile its mass at both bounds.
 #   The overestimation is measured along the stochastic policy's episodes and pooled over states (a long episode
-#   weighs more); at $\gamma = 0.99$ a Hopper episode that reaches the time limit contributes only its first 542
+#   weighs more); at $\gamma = 0.99$ any Hopper episode contributes at most its first 542
 #   states; and the bias holds the critic's lag behind a changing policy as well as its overestimation. The sweep is
 #   on Pendulum-v1 only: a small spread there says nothing about a robot, and a spread of three noisy IQMs is above
 #   zero even where the learning rate does nothing.

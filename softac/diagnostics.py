@@ -11,18 +11,24 @@
   *later* action, none for a_t itself (it is given), and none after a termination. ``bias`` is the critic's value
   minus this soft return; the plain return sum_k gamma^k r_{t+k} is reported beside it. For DDPG and TD3 the
   critic estimates the plain return of the deterministic actor mu, so their episodes follow mu (no exploration
-  noise) and ``bias`` is Q minus the plain return. The critic's value is what its target uses: the minimum over
+  noise) and ``bias`` is Q minus the plain return (TD3's critic, fitted to a smoothed target, estimates the return
+of mu now and of mu plus clipped noise afterwards: its bias along mu's episodes includes the drop that smoothing
+causes on purpose, chapter 6's Experiment 3). The critic's value is what its target uses: the minimum over
   the ensemble (one critic: itself), with each member's mean reported too. The bias is the critic's error against
   the policy and temperature *at the measurement*: a critic still chasing a moving policy carries its lag in it
   as well as the overestimation that maximising over a noisy critic causes.
 * **Stochastic evaluation**: the return of episodes whose actions are sampled from the policy, beside the
   deterministic evaluation (tanh of the Gaussian's mean, or the Beta's mean).
 
-A truncated episode's return misses its tail, gamma^(T - t) V(s_T) for a state t steps into an episode cut after
-T: only states with gamma^(T - t) <= ``tail_tolerance`` are counted (0.01 at gamma = 0.99: the last 458 states
-before a cut are dropped), so that no counted return misses more than 1% of the value at the cut. A terminated
-episode's returns are complete, and all its states count, also when the time limit fell on the same step (the
-critic's target does not bootstrap a terminated transition, truncated or not).
+A truncated episode's return misses its tail, gamma^(T - t) V(s_T) for a state t steps into an episode cut at the
+time limit T: only states with gamma^(T - t) <= ``tail_tolerance`` are counted (0.01 at gamma = 0.99: the states
+t <= T - 459, the first 542 of a 1,000-step limit), so that no counted return misses more than 1% of the value at
+the cut. The rule is the same in *every* episode, however it ended: a terminated episode's late returns are
+complete, but counting them only when the episode terminated would select the late states whose futures went
+badly (the unlucky episodes), and bias the return low and the measured overestimation high (about +3% of Q for a
+perfect critic at a termination hazard of 0.1% a step: tests/test_diagnostics.py). Whether a state counts must not
+depend on what happens after it. Without a known time limit, a cut episode's own length stands for T and a
+terminated episode counts every state.
 
 Each measurement draws its noise from torch's global generator seeded by its own seed *inside*
 ``isolated_torch_rng``, which puts the generator back as it was, and steps its own environment: the training's
@@ -78,14 +84,19 @@ def discounted_returns(rewards, gamma: float, entropy_bonus=None) -> np.ndarray:
     return returns
 
 
-def counted_states(length: int, truncated: bool, gamma: float, tail_tolerance: float = TAIL_TOLERANCE) -> np.ndarray:
-    """(length,) bool: the states whose return is counted. All of them after a termination; after a truncation
-    (``truncated``: cut without terminating, ``Episode.cut``), those at least ``tail_horizon`` steps before the cut
-    (T - t >= H)."""
+def counted_states(length: int, *, time_limit: int | None, cut: bool, gamma: float,
+                   tail_tolerance: float = TAIL_TOLERANCE) -> np.ndarray:
+    """(length,) bool: the states t of an episode whose return is counted: those at least ``tail_horizon`` steps
+    before the time limit (T - t >= H), in every episode whether it terminated or was cut, so that whether a state
+    counts does not depend on its future (module docstring). A ``cut`` episode (truncated without terminating,
+    ``Episode.cut``) takes its own length as T (the time limit, unless another wrapper cut it sooner); with
+    ``time_limit`` None (unknown) a terminated episode counts every state."""
     t = np.arange(length)
-    if not truncated:
+    if cut:  # at the time limit, or (another wrapper's cut) earlier: its returns miss the tail from there
+        time_limit = length
+    elif time_limit is None:
         return np.ones(length, dtype=bool)
-    return (length - t) >= tail_horizon(gamma, tail_tolerance)
+    return (time_limit - t) >= tail_horizon(gamma, tail_tolerance)
 
 
 # ---------------------------------------------------------------------------------------------- episodes
@@ -182,10 +193,10 @@ class Overestimation:
 
 
 def overestimation_from(episodes: list[Episode], q_values: list[np.ndarray], gamma: float, alpha: float | None,
-                        tail_tolerance: float = TAIL_TOLERANCE) -> Overestimation:
+                        tail_tolerance: float = TAIL_TOLERANCE, time_limit: int | None = None) -> Overestimation:
     """The measurement from recorded episodes and the critic's values at their (s_t, a_t): q_values[i] is (E, T_i)
     for episode i. ``alpha`` None: a deterministic actor's plain return; else the soft return with bonus
-    -alpha log pi."""
+    -alpha log pi. ``time_limit``: the environment's (``counted_states``)."""
     if len(episodes) != len(q_values) or not episodes:
         raise ValueError(f"need one (E, T) array of Q values per episode, got {len(q_values)} for {len(episodes)}")
     q_kept, plain_kept, soft_kept = [], [], []
@@ -193,7 +204,8 @@ def overestimation_from(episodes: list[Episode], q_values: list[np.ndarray], gam
         q = np.asarray(q, dtype=np.float64)
         if q.ndim != 2 or q.shape[1] != len(episode.rewards):
             raise ValueError(f"Q values of shape {q.shape} for an episode of {len(episode.rewards)} steps; expected (E, T)")
-        keep = counted_states(len(episode.rewards), episode.cut, gamma, tail_tolerance)
+        keep = counted_states(len(episode.rewards), time_limit=time_limit, cut=episode.cut, gamma=gamma,
+                              tail_tolerance=tail_tolerance)
         q_kept.append(q[:, keep])
         plain_kept.append(discounted_returns(episode.rewards, gamma)[keep])
         if alpha is not None:
@@ -222,7 +234,8 @@ def overestimation(agent, env, episodes: int = 10, gamma: float | None = None, s
         q_values = [agent.critic(torch.as_tensor(e.obs, device=device),
                                  torch.as_tensor(e.actions, device=device)).cpu().numpy() for e in recorded]
     alpha = agent.alpha if is_soft(agent) else None
-    return overestimation_from(recorded, q_values, gamma, alpha, tail_tolerance)
+    time_limit = env.spec.max_episode_steps if env.spec is not None else None
+    return overestimation_from(recorded, q_values, gamma, alpha, tail_tolerance, time_limit)
 
 
 # ---------------------------------------------------------------------------------------------- evaluation

@@ -699,8 +699,8 @@ def _diagnostics_meta(run: Run) -> dict:
             f"env seeds seed + {OVERESTIMATION_SEED:,} + step + episode; q_estimate: the online critic's min over its "
             "ensemble at (s_t, a_t); mc_return: the discounted return from it; soft_mc_return: with the entropy "
             "bonus -alpha log pi (normalised units) of every later action; bias: q_estimate minus soft_mc_return "
-            "(DDPG, TD3: minus mc_return); means over the states not within the tail horizon of a truncation "
-            "(mc_states of them)")
+            "(DDPG, TD3: minus mc_return); means over the states at least the tail horizon before the time limit, "
+            "in every episode however it ended (mc_states of them)")
     if run.eval_stochastic:
         described["eval_stochastic"] = (
             f"{run.eval_episodes} episodes with sampled actions from the deterministic evaluation's initial states "

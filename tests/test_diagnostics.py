@@ -63,9 +63,12 @@ def test_only_states_far_enough_before_a_truncation_are_counted():
     assert tail_horizon(0.5, 0.1) == 4  # 0.5^4 = 0.0625 <= 0.1 < 0.5^3
     assert tail_horizon(0.99, 0.01) == 459 and 0.99**459 <= 0.01 < 0.99**458
     assert tail_horizon(0.1, 0.01) == 2  # exactly 0.1^2: the float log ratio must not round it up to 3
-    assert counted_states(6, truncated=True, gamma=0.5, tail_tolerance=0.1).tolist() == [True] * 3 + [False] * 3
-    assert counted_states(6, truncated=False, gamma=0.5, tail_tolerance=0.1).all()
-    assert not counted_states(5, truncated=True, gamma=1.0).any()  # gamma = 1: the tail never fades
+    assert counted_states(6, time_limit=6, cut=True, gamma=0.5, tail_tolerance=0.1).tolist() == [True] * 3 + [False] * 3
+    assert counted_states(6, time_limit=None, cut=True, gamma=0.5, tail_tolerance=0.1).tolist() == [True] * 3 + [False] * 3
+    assert counted_states(6, time_limit=None, cut=False, gamma=0.5, tail_tolerance=0.1).all()  # no limit known
+    assert not counted_states(5, time_limit=5, cut=True, gamma=1.0).any()  # gamma = 1: the tail never fades
+    # cut sooner than the limit by another wrapper: its returns miss the tail from the cut
+    assert counted_states(5, time_limit=6, cut=True, gamma=0.5, tail_tolerance=0.1).tolist() == [True] * 2 + [False] * 3
     with pytest.raises(ValueError, match="tail_tolerance"):
         tail_horizon(0.9, 0.0)
 
@@ -96,9 +99,10 @@ def test_overestimation_on_a_constructed_trajectory_by_hand():
         overestimation_from([a], [np.zeros((2, 4))], gamma, alpha)
 
 
-def test_a_termination_on_the_time_limits_last_step_counts_every_state():
+def test_a_termination_on_the_time_limits_last_step_is_not_a_cut():
     """Gymnasium's TimeLimit sets truncated on its last step even when the episode terminates there; the critic's
-    target does not bootstrap a terminated transition, so the returns are complete and no state is dropped."""
+    target does not bootstrap a terminated transition, so its returns are complete: not a cut (all states count when
+    no time limit is known), and under a known limit it counts what every episode counts."""
     gamma, tolerance = 0.5, 0.1
     both = Episode(np.zeros((6, 1)), np.zeros((6, 1)), np.ones(6), np.zeros(6), terminated=True, truncated=True)
     cut = Episode(np.zeros((6, 1)), np.zeros((6, 1)), np.ones(6), np.zeros(6), terminated=False, truncated=True)
@@ -106,6 +110,42 @@ def test_a_termination_on_the_time_limits_last_step_counts_every_state():
     assert both.cut is False and cut.cut is True
     assert overestimation_from([both], q, gamma, 0.2, tolerance).n_states == 6
     assert overestimation_from([cut], q, gamma, 0.2, tolerance).n_states == 3  # the wrong reading: a cut at T = 6
+    assert overestimation_from([both], q, gamma, 0.2, tolerance, time_limit=6).n_states == 3
+
+
+def test_whether_a_state_counts_does_not_depend_on_how_its_episode_went_on():
+    """Under a time limit T every episode counts the same states, t <= T - H, however long it lasted and however it
+    ended, as long as it reached t: counting a terminated episode's late states would select the unlucky futures."""
+    limit, gamma, tolerance = 30, 0.8, 0.05  # H = 14
+    reference = counted_states(limit, time_limit=limit, cut=True, gamma=gamma, tail_tolerance=tolerance)
+    assert reference.sum() == limit - tail_horizon(gamma, tolerance) + 1
+    for length in range(1, limit + 1):
+        for cut in ([False, True] if length == limit else [False]):
+            counted = counted_states(length, time_limit=limit, cut=cut, gamma=gamma, tail_tolerance=tolerance)
+            assert counted.tolist() == reference[:length].tolist(), (length, cut)
+
+
+def test_a_perfect_critic_measures_no_bias_under_a_random_termination_hazard():
+    """Reward 1 a step, termination with probability p after every step, Hopper's time limit and gamma: the true Q
+    is 1 / (1 - gamma (1 - p)) at every state. Counting a terminated episode's late states (the earlier rule) measures
+    about +3% of Q for this perfect critic (+2.7% on these episodes); the rule measures -0.1%: no more than the 1%
+    tail and the sampling noise."""
+    gamma, p, limit = 0.99, 0.001, 1000
+    q_true = 1.0 / (1.0 - gamma * (1.0 - p))
+    rng = np.random.default_rng(0)
+    episodes, q_values = [], []
+    for _ in range(1500):
+        length = min(limit, int(rng.geometric(p)))  # the step on which it terminates, or the time limit's cut
+        terminated = length < limit or rng.random() < p  # on the last step it may terminate too
+        episodes.append(Episode(np.zeros((length, 1)), np.zeros((length, 1)), np.ones(length), np.zeros(length),
+                                terminated=terminated, truncated=length == limit))
+        q_values.append(np.full((1, length), q_true))
+    measured = overestimation_from(episodes, q_values, gamma, 0.2, time_limit=limit)
+    assert abs(measured.bias / q_true) < 0.01, measured.bias / q_true
+    assert measured.n_states < sum(len(e.rewards) for e in episodes)  # late states of terminated episodes dropped
+    # the earlier rule on the same episodes (every state of a terminated one; a cut one's by the cut) fails it
+    earlier = overestimation_from(episodes, q_values, gamma, 0.2, time_limit=None)
+    assert earlier.bias / q_true > 0.015, earlier.bias / q_true
 
 
 def test_the_soft_learners_are_measured_against_the_soft_return_and_the_deterministic_ones_against_the_plain():
