@@ -670,7 +670,7 @@ def against_sac(methods: dict, env_ids: list[str], reference: str = "SAC") -> li
 
 
 for sentence in against_sac(comparison, ROBOTS):
-    print(sentence)
+    print(sentence.replace("PPO at 1M against SAC: ", "PPO at 1M against SAC at 100k: "))
 
 # %% [markdown]
 # The curves, mean over seeds with a band from the worst to the best seed, dashed where some seed has not reached
@@ -709,8 +709,11 @@ else:
 # %% [markdown]
 # ## Ablations: what each part of SAC buys
 #
-# Each ablation changes one piece of `SACConfig()` and runs three seeds on Hopper-v5 for 100k steps, beside chapter 5's
-# three SAC seeds there. Hopper is the cheapest of the robots whose episodes end when they fall, and we expect the
+# Each ablation changes one piece of `SACConfig()` and runs three seeds on Hopper-v5 for 100k steps. Each is compared
+# with SAC as it is, run by the same code on the same seeds (`ch06-twin-q`, whose diagnostics leave its training
+# untouched): chapter 5's three Hopper seeds were made by earlier code, which today's does not repeat row for row, so
+# a difference from them would mix the ablation with the code's changes. They stay in the table, as a second set of
+# SAC seeds. Hopper is the cheapest of the robots whose episodes end when they fall, and we expect the
 # pieces ablated here (how much the policy explores, how biased its critics are) to matter most where one bad step
 # ends the episode: a reason for the choice, not a finding. Its three SAC seeds in chapter 5 ended far apart (the
 # table's first line gives their range; the check after the table asserts that it is wider than half their median),
@@ -727,7 +730,7 @@ else:
 #   `ch06-target-entropy-double`, i.e. $-1.5$ and $-6$ on Hopper's three joints) against $-|\mathcal A| = -3$: how
 #   sensitive SAC is to its one heuristic setting;
 # * **SAC v1 against v2** (`ch06-sac-v1-100k`): v1 has the value network *and* a fixed $\alpha = 0.2$, so against
-#   chapter 5's SAC it changes two things at once. Against `ch06-fixed-alpha-0.2` (v2 with $\alpha$ fixed at 0.2) it
+#   SAC it changes two things at once. Against `ch06-fixed-alpha-0.2` (v2 with $\alpha$ fixed at 0.2) it
 #   changes only the value network (and with it the critics' bootstrap: $V_{\bar\psi}(s')$ in place of target
 #   Q-networks): the check below confirms that the two share every other setting, by name, leaving out only the
 #   temperature's fields (compared after) and those that do nothing here: the target entropy (the temperature is not
@@ -752,7 +755,8 @@ assert all(getattr(v1, f) == getattr(v2_fixed, f) for f in shared)
 assert v1.alpha == v2_fixed.init_alpha == 0.2 and not v1.learn_alpha and not v2_fixed.learn_temperature
 
 # %%
-ablations = {"SAC": (results["ch05-robots-100k"], 100_000),
+ablations = {"SAC (ch06-twin-q)": (plan.results("ch06-twin-q"), 100_000),
+             "SAC (chapter 5)": (results["ch05-robots-100k"], 100_000),
              "fixed alpha 0.2": (results["ch06-fixed-alpha-0.2"], 100_000),
              "fixed alpha 0.05": (results["ch06-fixed-alpha-0.05"], 100_000),
              "one critic": (results["ch06-single-q"], 100_000),
@@ -761,9 +765,9 @@ ablations = {"SAC": (results["ch05-robots-100k"], 100_000),
              "SAC v1 (V, alpha 0.2)": (results["ch06-sac-v1-100k"], 100_000)}
 print(method_table(ablations, ["Hopper-v5"]))
 print()
-sac_hopper = method_statistics(ablations, "Hopper-v5")["SAC"]
+sac_hopper = method_statistics(ablations, "Hopper-v5")["SAC (chapter 5)"]
 assert sac_hopper.best - sac_hopper.worst > 0.5 * sac_hopper.median  # "far apart", as the prose says
-for sentence in against_sac(ablations, ["Hopper-v5"]):
+for sentence in against_sac(ablations, ["Hopper-v5"], reference="SAC (ch06-twin-q)"):
     print(sentence)
 v_only = method_statistics(ablations, "Hopper-v5")
 print("\nThe value network alone, Hopper-v5: "
@@ -867,10 +871,11 @@ assert not math.isclose(measured.q_estimate - measured.mc_return, c, abs_tol=0.1
 # ### The experiment: one critic against two on Hopper-v5
 #
 # **What would count as evidence.** That the minimum of two critics removes an overestimation that one critic has:
-# every `ch06-single-q` seed's bias at 100k above every `ch06-twin-q` seed's, with the single critic's bias above zero
-# (three seeds each: $p = 0.10$ at best, as above), and every single-critic seed's bias above zero. That a bias costs
-# return needs more: every single-critic seed's return at 100k below every twin's. The cell compares the two arms'
-# returns too (the same code, run for run; the ablation table above compares `one critic` with chapter 5's SAC).
+# every `ch06-single-q` seed's bias at 100k above every `ch06-twin-q` seed's (three seeds each: $p = 0.10$ at best,
+# as above), and every single-critic seed's bias above zero, averaged over its last five evaluations (80k to 100k;
+# one evaluation's sign is too noisy to carry it: a seed's bias can swing by tens between two evaluations). That a
+# bias costs return needs more: every single-critic seed's return at 100k below every twin's. The cell compares the
+# two arms' returns too (the same code, run for run, as in the ablation table above).
 
 # %%
 OVERESTIMATION = {"two critics (min)": "ch06-twin-q", "one critic": "ch06-single-q"}
@@ -891,11 +896,22 @@ for label, rows in bias_rows.items():
           ("q_estimate", "soft_mc_return", "mc_return")) + f" {iqm_cell(by_column['bias'], digits=1):>26}")
 print("\n" + rank_comparison("two critics (min)", bias_stats["two critics (min)"], "one critic",
                              bias_stats["one critic"]).replace("ended above", "had a bias above"))
-for label, stats_ in bias_stats.items():
-    if stats_ is not None:
-        above = sum(b > 0 for b in stats_.returns)
-        print(f"{label}: {above} of {stats_.n_seeds} seeds with a bias above zero at 100k "
-              f"({'every one: an overestimation' if above == stats_.n_seeds else 'not every one'})")
+LATE = (80_000, 100_000)  # one evaluation's bias is noisy (it can swing by tens between two): its sign over five
+for label, rows in bias_rows.items():
+    table = column_by_seed(rows, "bias", "Hopper-v5")
+    if table is None:
+        continue
+    window = (table["steps"] >= LATE[0]) & (table["steps"] <= LATE[1])
+    complete = [i for i, seed_values in enumerate(table["values"][:, window]) if window.sum() == 5
+                and np.isfinite(seed_values).all()]
+    if not complete:
+        print(f"{label}: no seed has all five evaluations from {LATE[0]:,} to {LATE[1]:,} yet")
+        continue
+    late_means = table["values"][complete][:, window].mean(axis=1)
+    above = int((late_means > 0).sum())
+    print(f"{label}: {above} of {len(complete)} seeds with a mean bias above zero over the five evaluations from "
+          f"{LATE[0] // 1000}k to {LATE[1] // 1000}k ({', '.join(f'{m:+.1f}' for m in late_means)}; "
+          f"{'every one: a measured overestimation' if above == len(complete) else 'not every one'})")
 critic_returns = {label: (plan.results(name), 100_000) for label, name in OVERESTIMATION.items()}
 returns_stats = method_statistics(critic_returns, "Hopper-v5")
 print("Their returns: " + rank_comparison("two critics (min)", returns_stats["two critics (min)"], "one critic",
@@ -1169,9 +1185,10 @@ plt.show()
 # %% [markdown]
 # So the Beta does not keep actions away from the bounds; at a given mean and entropy it reaches closer to them than
 # the tanh-Gaussian does. What it cannot do is put its mass at both ends at once. Whether either matters on a robot is
-# what the runs measure. The learning test (`tests/test_beta.py`) trains it on Pendulum-v1 for one seed at the
-# baselines' test settings (8,000 steps) and requires what theirs require: a best evaluation of at least -200 and a
-# mean of the last three of at least -350, from a first evaluation below -1000. So the Beta policy can learn with
+# what the runs measure. The learning test (`tests/test_beta.py`) trains it on Pendulum-v1 for one seed for 8,000
+# steps with 64x64 networks, a learning rate of $10^{-3}$ and 1,000 random steps (TD3's learning-test settings), and
+# requires more than the baselines' tests do: a best evaluation of at least -200 (theirs: -250) and a mean of the
+# last three of at least -350 (theirs: the last two), from a first evaluation below -1000. So the Beta policy can learn with
 # SAC's update; whether it learns as well as the tanh-Gaussian is not measured here (the test's docstring records one
 # comparison on Pendulum, made when it was written and not rerun by this chapter).
 #
@@ -1228,7 +1245,10 @@ for algo in ("SAC", "TD3"):
         print(f"{algo}: fewer than two learning rates have committed results at 15k; no spread is claimed")
         continue
     lowest, highest = sweep_stats[f"{algo} lr {spread.lowest}"], sweep_stats[f"{algo} lr {spread.highest}"]
-    spreads[algo], separated[algo] = spread, highest.worst > lowest.best
+    spreads[algo], separated[algo] = spread, spread.gap > 0 and highest.worst > lowest.best
+    if spread.gap == 0:  # every setting's IQM equal: no highest and lowest to compare
+        print(f"{algo}: every learning rate's IQM is {lowest.iqm:,.1f}: a spread of 0, no setting apart")
+        continue
     print(f"{algo}: IQM per learning rate {', '.join(f'{lr}: {v:,.0f}' for lr, v in spread.iqm.items())}; spread "
           f"{spread.gap:,.0f} (lr {spread.highest} highest, lr {spread.lowest} lowest)"
           + (f"; not run yet: {', '.join(spread.missing)}" if spread.missing else "") + ". "
@@ -1237,7 +1257,8 @@ if len(spreads) == 2 and not any(s.missing for s in spreads.values()):
     holds = spreads["SAC"].gap < spreads["TD3"].gap and separated["TD3"] and not separated["SAC"]
     print(f"SAC's spread {spreads['SAC'].gap:,.0f} against TD3's {spreads['TD3'].gap:,.0f}; TD3's extreme settings "
           f"{'' if separated['TD3'] else 'not '}separated, SAC's {'' if separated['SAC'] else 'not '}separated: the "
-          f"evidence for SAC's robustness {'holds' if holds else 'does not hold'} on Pendulum-v1")
+          f"evidence for SAC's robustness {'holds' if holds else 'does not hold'} on Pendulum-v1 (the criterion fixed "
+          f"before the runs, on whether seeds separate, not on how far apart: the sizes follow)")
     for algo in ("SAC", "TD3"):  # how large the differences are in return, beside whether the seeds separate them
         seeds = [(lr, r) for lr in LEARNING_RATES for r in sweep_stats[f"{algo} lr {lr}"].returns]
         worst_lr, worst = min(seeds, key=lambda pair: pair[1])

@@ -90,7 +90,8 @@ def test_the_chapter_tabulates_compares_and_plots_what_has_been_committed(monkey
     assert "Hopper-v5, TD3 against SAC: TD3 has no seed at this step yet" in text  # 50k is not 100k
     assert ("HalfCheetah-v5, TD3 against SAC: Every SAC seed ended above every TD3 seed" in text
             and "p = 0.10" in text and "not significant at 5%" in text)
-    assert "Hopper-v5, fixed alpha 0.2 against SAC: SAC's and fixed alpha 0.2's seeds overlap" in text
+    assert ("Hopper-v5, fixed alpha 0.2 against SAC (ch06-twin-q): SAC (ch06-twin-q)'s and fixed alpha 0.2's seeds "
+            "overlap") in text
     assert "'HalfCheetah-v5': ['DDPG', 'PPO']" in text  # TD3 was plotted there
     assert "PPO to 1M steps: not run yet" not in text  # one PPO seed has rows: its curve is drawn
     sac = runs.load_plan(results_root=results_root).results("ch05-robots-100k")
@@ -105,7 +106,9 @@ def test_the_chapters_new_sections_read_the_diagnostic_columns_and_the_sweep(mon
     # three seeds: the IQM trims none, (40 + 60 + 55) / 3 = 51.7; the critic's estimate 200 + 51.7
     assert len(bias) == 1 and "51.7 [40.0, 60.0]" in bias[0] and "251.7" in bias[0]
     assert "Every one critic seed had a bias above every two critics (min) seed" in text and "p = 0.10" in text
-    assert "one critic: 3 of 3 seeds with a bias above zero at 100k (every one: an overestimation)" in text
+    # the last five evaluations: 2, 2, 2, 2 and the final bias, e.g. (8 + 40) / 5 = 9.6
+    assert ("one critic: 3 of 3 seeds with a mean bias above zero over the five evaluations from 80k to 100k (+9.6, "
+            "+13.6, +12.6; every one: a measured overestimation)") in text
     # the two arms' returns: the twins end at 1,000 to 1,500, the single critic at 100
     assert "Their returns: Every two critics (min) seed ended above every one critic seed" in text
     assert ("Hopper-v5, SAC, Beta policy against SAC, tanh-Gaussian (ch06-twin-q): SAC, Beta policy has no seed at "
@@ -135,6 +138,17 @@ def test_the_sweeps_verdict_needs_more_than_a_smaller_spread(monkeypatch, result
                  [-1200.0] * 14 + [final], 1000)
     text = run_chapter(CHAPTER, monkeypatch, results_root)
     assert "not separated: the evidence for SAC's robustness holds on Pendulum-v1" in text
+
+
+def test_a_sweep_whose_settings_tie_compares_no_setting_with_itself(monkeypatch, results_root):
+    """Equal IQMs at every learning rate: no highest and lowest (the lowest would be the highest), a spread of 0."""
+    for lr in ("1e-4", "3e-4", "1e-3"):
+        for seed, final in enumerate([-150.0, -160.0, -170.0]):
+            _publish(results_root, f"ch06_sweep_sac_lr{lr}", "Pendulum-v1", seed, "sac", SACConfig(lr=float(lr)),
+                     [-1200.0] * 14 + [final], 1000)
+    text = run_chapter(CHAPTER, monkeypatch, results_root)
+    assert "SAC: every learning rate's IQM is -160.0: a spread of 0, no setting apart" in text
+    assert not any(f"lr {lr}'s and lr {lr}'s" in text for lr in ("1e-4", "3e-4", "1e-3"))
 
 
 def test_a_column_is_read_per_seed_with_nan_where_a_seed_has_no_value():

@@ -3,6 +3,8 @@
 Each case is (exercise, what the wrong answer does, the edit that introduces it into the solution)."""
 import pytest
 
+from softac import grading
+
 from chapter_helpers import (ROOT, assert_fails_its_checker_and_only_its_own, assert_the_solution_passes_every_checker,
                              assert_the_untouched_exercises_are_not_attempted, case_ids, grade_edited)
 
@@ -22,6 +24,14 @@ WRONG_ANSWERS = [
      "torch.minimum(target_q1(next_action), target_q2(next_action))",
      "(target_q1(next_action) + target_q2(next_action)) / 2"),
     ("td3_target", "the maximum of the twin targets", "torch.minimum(target_q1", "torch.maximum(target_q1"),
+    ("td3_target", "the noise clipped from below only", "(policy_noise * eps).clamp(-noise_clip, noise_clip)",
+     "(policy_noise * eps).clamp(min=-noise_clip)"),
+    ("td3_target", "the noise clipped from above only", "(policy_noise * eps).clamp(-noise_clip, noise_clip)",
+     "(policy_noise * eps).clamp(max=noise_clip)"),
+    ("td3_target", "the action clipped to the box from above only", "(next_mu + noise).clamp(-1.0, 1.0)",
+     "(next_mu + noise).clamp(max=1.0)"),
+    ("td3_target", "the action clipped to the box from below only", "(next_mu + noise).clamp(-1.0, 1.0)",
+     "(next_mu + noise).clamp(min=-1.0)"),
     ("td3_target", "the first target critic alone (DDPG's target)",
      "torch.minimum(target_q1(next_action), target_q2(next_action))", "target_q1(next_action)"),
     ("td3_target", "masks with done = terminated or truncated: a time limit stops the bootstrap",
@@ -95,3 +105,22 @@ def test_the_untouched_exercises_are_not_attempted():
 @pytest.mark.parametrize("name,wrong,old,new", WRONG_ANSWERS, ids=case_ids(WRONG_ANSWERS))
 def test_a_named_wrong_answer_fails_its_checker_and_only_its_own(tmp_path, name, wrong, old, new):
     assert_fails_its_checker_and_only_its_own(grade_edited(tmp_path, "ch06", SOLUTION, old, new), name, wrong)
+
+
+def test_right_answers_in_other_forms_pass(tmp_path):
+    """Forms a reader may rightly write: the OU variance as a float32 (or from torch), and GAE reading V(s_{t+1})
+    from values inside an episode and next_values only where an episode ends (the checker's rollout is a possible
+    one: inside an episode s'_t is s_{t+1})."""
+    solution = ROOT / "solutions" / "ch06_baselines.py"
+    (tmp_path / "ou").mkdir()
+    (tmp_path / "gae").mkdir()
+    float32 = grade_edited(tmp_path / "ou", "ch06", solution, "return sigma**2 * dt / (1 - decay**2)",
+                           "return torch.tensor(sigma**2 * dt / (1 - decay**2), dtype=torch.float32)")
+    assert float32["ou_stationary_variance"].status == grading.PASSED, float32["ou_stationary_variance"].detail
+    within = grade_edited(tmp_path / "gae", "ch06", solution,
+                          "deltas = rewards + gamma * (1 - terminated) * next_values - values",
+                          "ends = torch.maximum(terminated, truncated)\n"
+                          "    following = torch.cat([values[1:], next_values[-1:]])\n"
+                          "    following = torch.where(ends.bool(), next_values, following)\n"
+                          "    deltas = rewards + gamma * (1 - terminated) * following - values")
+    assert within["gae"].status == grading.PASSED, within["gae"].detail

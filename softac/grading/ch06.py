@@ -11,15 +11,17 @@ from softac.grading import Mismatch, exercise, expect_close
 
 @exercise("ch06", "td3_target")
 def check_td3_target(mod):
-    B, A = 8, 2
+    B, A = 8, 3
     config = TD3Config(hidden=(16, 16), batch_size=B, buffer_size=B)
     agent = TD3(obs_dim=3, action_low=[-1.0] * A, action_high=[1.0] * A, config=config, seed=3)  # box [-1, 1]
-    with torch.no_grad():  # the first coordinate near the box's edge (the action clip matters), the second inside
-        agent.actor_target.net[-1].bias.copy_(torch.tensor([2.5, 0.0]))  # (there the noise clip matters)
+    with torch.no_grad():  # coordinates near the box's upper edge, inside, and near its lower edge: each side of
+        agent.actor_target.net[-1].bias.copy_(torch.tensor([2.5, 0.0, -2.5]))  # both clips matters somewhere
     g = torch.Generator().manual_seed(6)
     next_obs = torch.randn(B, 3, generator=g)
     eps = torch.randn(B, A, generator=g) * 2.0  # |policy_noise * eps| > noise_clip in many entries
-    eps[0] = torch.tensor([3.0, -3.0])
+    # rows 0 and 2 bootstrap (not terminated): noise past +c and -c inside the box, and pushing out of it at each edge
+    eps[0] = torch.tensor([3.0, -3.0, -3.0])
+    eps[2] = torch.tensor([-3.0, 3.0, 3.0])
     batch = Batch(obs=torch.randn(B, 3, generator=g), act=torch.zeros(B, A), rew=torch.randn(B, generator=g),
                   next_obs=next_obs, terminated=torch.tensor([0, 1, 0, 0, 1, 0, 0, 1], dtype=torch.float32),
                   truncated=torch.tensor([0, 0, 1, 0, 1, 0, 1, 0], dtype=torch.float32))  # row 4: both
@@ -81,6 +83,9 @@ def check_gae(mod):
     truncated = torch.zeros(T)
     truncated[2], terminated[5], terminated[8], truncated[8] = 1, 1, 1, 1  # row 8: terminated at the time limit
     # the rollout ends mid-episode at T - 1: no flag, A_T = 0, and its V(s') bootstraps the cut
+    for t in range(T - 1):  # a possible rollout: inside an episode s'_t is s_{t+1}; at an episode's end it is not
+        if not (terminated[t] or truncated[t]):
+            next_values[t] = values[t + 1]
     got = mod.gae(rewards, values, next_values, terminated, truncated, gamma, lam)
     if not (isinstance(got, (tuple, list)) and len(got) == 2):
         raise Mismatch("the return value", "a pair (advantages, value targets)", got)
@@ -96,7 +101,7 @@ def check_ou_variance(mod):
         decay = 1 - theta * dt
         expected = sigma**2 * dt / (1 - decay**2)  # the fixed point of Var' = decay^2 Var + sigma^2 dt
         got = mod.ou_stationary_variance(theta, sigma, dt)
-        expect_close(f"stationary variance at theta={theta}, sigma={sigma}, dt={dt}", got, expected, atol=0, rtol=1e-9)
+        expect_close(f"stationary variance at theta={theta}, sigma={sigma}, dt={dt}", got, expected, atol=0, rtol=1e-6)
     # theta dt = 2 is the edge: 1 - theta dt = -1, the variance grows without bound (a division by zero, not a law)
     for theta, sigma, dt in [(2.5, 0.2, 1.0), (2.0, 0.2, 1.0), (0.0, 0.2, 1.0), (-0.1, 0.2, 1.0), (0.15, 0.2, 0.0)]:
         try:
