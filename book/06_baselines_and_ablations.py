@@ -716,7 +716,7 @@ else:
 # SAC seeds. Hopper is the cheapest of the robots whose episodes end when they fall, and we expect the
 # pieces ablated here (how much the policy explores, how biased its critics are) to matter most where one bad step
 # ends the episode: a reason for the choice, not a finding. Its three SAC seeds in chapter 5 ended far apart (the
-# table's first line gives their range; the check after the table asserts that it is wider than half their median),
+# table's second line gives their range; the check after the table asserts that it is wider than half their median),
 # so three seeds of an ablation may well not separate it from SAC: that is a finding too, and the sentences say so
 # where it holds. Each ablation is designed to show one thing:
 #
