@@ -1323,7 +1323,8 @@ else:
 # %% [markdown]
 # ## What the measurements support
 #
-# * **Asynchronous sampling** keeps a learner busy while a simulated robot keeps its 20 ms clock: more than one update
+# * **Asynchronous sampling** keeps a learner busy while a simulated robot takes 20 ms a step (plus the time to choose
+#   the action): more than one update
 #   per environment step where the synchronous loop does one, at the price of a policy lag of several updates; at
 #   $\kappa = 1$ with a bounded lead the run does exactly the Trainer's number of updates and the lag stays within its
 #   bound. Whether the lag costs learning at equal steps and equal updates is the queue's comparison in section 1,
