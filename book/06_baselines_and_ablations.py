@@ -818,8 +818,16 @@ plot_robots(ablations, ["Hopper-v5"], "Hopper-v5 ablations, 100k steps", xmax=10
 # for the measurement, so the training's environment and random stream are untouched: `tests/test_diagnostics.py`
 # trains a run with and without the measurement and compares the weights bit for bit (and shows that a measurement
 # which reseeds the generator without restoring it fails that comparison). The twin-critic side is three new runs
-# of SAC as it is, not chapter 5's: those runs' rows lack the columns, and their critics were not kept. The code,
-# line for line:
+# of SAC as it is, not chapter 5's: those runs' rows lack the columns, and their critics were not kept.
+# `ch06-twin-q` was trained before the counting rule above replaced an earlier one, which counted every state of a
+# terminated episode; each run's metadata says which rule it was measured under (printed below). The two rules agree
+# whenever no measured episode lasts beyond 541 steps, and `benchmarks/remeasure_overestimation.py` repeats a run's
+# measurement from its checkpoint under both: at 100k it gave every `ch06-twin-q` seed's published bias under both
+# rules alike (its episodes there lasted 142 to 315 steps; a one-off check, not rerun by this chapter). Earlier
+# evaluations of a twin-critic seed may differ from today's rule where one of its episodes was longer. The first two
+# evaluations of `ch06-single-q` (5k and 10k steps) were also made under the earlier rule, by a worker started before
+# the change, with episodes of about 90 steps on average (its rows' `mc_states` over 10 episodes); its metadata
+# names the rule of its later evaluations. The code, line for line:
 
 # %%
 for piece in [discounted_returns, counted_states, overestimation_from, overestimation]:
@@ -879,8 +887,14 @@ assert not math.isclose(measured.q_estimate - measured.mc_return, c, abs_tol=0.1
 
 # %%
 OVERESTIMATION = {"two critics (min)": "ch06-twin-q", "one critic": "ch06-single-q"}
+RULES = {"not within the tail horizon of a truncation": "the earlier rule (every state of a terminated episode)",
+         "before the time limit, in every episode": "today's rule (t <= T - H in every episode)"}
 for name in OVERESTIMATION.values():
     print(experiment_state(plan, name).note())
+    for env_id, run_ in plan.results(name).items():
+        described = [meta.get("diagnostics", {}).get("measure_overestimation", "") for meta in run_["meta"]]
+        rules = sorted({rule for text in described for phrase, rule in RULES.items() if phrase in text})
+        print(f"  measured under {' and '.join(rules) or 'a rule its metadata does not name'}, seeds {run_['seeds']}")
 bias_rows = {label: plan.rows(name) for label, name in OVERESTIMATION.items()}
 print(f"\n{'Hopper-v5 at 100k':<20} {'seeds':>5} {'critic Q':>16} {'soft MC return':>16} {'plain MC return':>16} "
       f"{'bias: IQM [95% CI]':>26}")
