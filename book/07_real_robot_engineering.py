@@ -259,7 +259,12 @@ plt.show()
 # `weight_sync_every = 1` the asynchronous run is the Trainer's run with the same seed, bit for bit, and through the
 # run queue it publishes the synchronous run's evaluation rows; training goes on during resets; and the sampler is
 # stopped cleanly on an exception in either process, on Ctrl-C, and when a queue run finishes, is stopped or fails
-# (the worker closes its trainer).
+# (the worker closes its trainer). A queue run stops and resumes like any other, but not exactly: its checkpoint holds
+# the learner's side (agent, optimizers, replay buffer, counts, policy lags, torch's generator), while the sampler's
+# environment mid-episode and the rows it had written ahead live in the other process, so a resumed run starts a new
+# sampler at the next step from a fresh episode, seeded seed + steps done, as the Trainer resumes on an environment
+# whose state it cannot capture (the run's metadata lists its resumes; `tests/test_async_queue.py` checks the first
+# rows kept and the fresh episode).
 #
 # ### The queue's experiment: what does the lag cost, at equal environment steps?
 #

@@ -99,7 +99,7 @@ ALGORITHMS = {
 }
 # algorithms whose training state cannot be checkpointed (SB3 saves only by pickling, which the book never loads):
 # a stopped run of one starts over from step 0, and the queue does not start one that the deadline would cut short
-RESTARTS = {"sb3-sac", "sac-async"}  # sac-async: the sampler's environment and noise live in its own process
+RESTARTS = {"sb3-sac"}  # (sac-async resumes approximately: its sampler's environment is not captured)
 # algorithms whose actor can be exported as plain tensors (``export_actor = true``): checked when the plan loads,
 # not when a run finishes hours later (an SB3 run cannot resume, so a failed export would lose the whole run)
 EXPORTS_ACTOR = {"sac", "sac-beta", "td3", "ddpg", "sac-async"}  # sac-async: the learner's agent is a SAC

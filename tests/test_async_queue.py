@@ -1,7 +1,7 @@
 """Chapter 7's asynchronous loop as a run-queue learner (``algo = "sac-async"``, softac.robot.async_sampling's
 AsyncRunTrainer): each step takes exactly one transition and owes the Trainer's update count; in lock step the
 queue publishes the synchronous run's rows bit for bit; no sampler outlives its run (finished, stopped, failed); a
-stopped run restarts from step 0; bad settings are refused by name. ``work_on`` closes its trainer in a ``finally``;
+stopped run resumes from its checkpoint (the learner's state; a fresh episode); bad settings are refused by name. ``work_on`` closes its trainer in a ``finally``;
 ``work_on_recording`` below keeps the trainers it built, so that the tests can look for their samplers."""
 import csv
 import json
@@ -224,7 +224,7 @@ def test_lock_step_queue_run_publishes_the_synchronous_runs_rows_bit_for_bit(loc
     published = json.loads(ours.with_suffix(".json").read_text())
     assert published["algo"] == "sac-async" and published["config_class"] == "AsyncSACConfig"
     assert published["config"]["max_lead"] == 0 and published["update"] == "reference" == lock_step["sync"]["update"]
-    assert published["resume"] == "none (restarts)" and published["finished"]
+    assert published["resume"] == "exact" and published["resumes"] == [] and published["finished"]
     assert published["async"]["policy_lag_max"] == 0 and published["async"]["updates"] == STEPS - 50  # extra_meta
 
 
@@ -238,24 +238,60 @@ def test_a_finished_run_leaves_no_sampler_and_measured_no_lag(lock_step):
     trainer.close()  # again: nothing happens
 
 
-def test_a_stopped_run_restarts_from_step_0(lock_step, tmp_path):
-    """Stopped at 150, it leaves no checkpoint and no sampler; the next work_on trains all 300 steps again and
-    publishes the rows of the run that was never stopped."""
+def test_a_stopped_run_resumes_from_its_checkpoint_with_a_fresh_episode(lock_step, tmp_path):
+    """Stopped at 150, it leaves a checkpoint and no sampler. Resumed, the queue steps 151...300 only, the learner
+    goes on from its own state (buffer, update count, policy lags) and a new sampler starts a fresh episode seeded
+    seed + 150, so the first 150 transitions are the unstopped run's and the 151st is not. Resuming twice from one
+    checkpoint gives one run (lock step: the timing decides nothing)."""
+    import shutil
+
     plan, built = lock_step["plan"], []
     run = plan.runs["lock_step/Pendulum-v1_seed0"]
     stopped = work_on_recording(run, STEPS, StopAfter(150), tmp_path / "results", tmp_path / "runs", built)
     assert stopped["steps_done"] == 150 and not stopped["finished"]
     assert_sampler_gone(built[0])
-    assert not list((tmp_path / "runs").rglob("ckpt-*.pt"))  # nothing to resume from
-    published = tmp_path / "results" / "lock_step" / "Pendulum-v1_seed0.csv"
-    assert [int(r["step"]) for r in csv.DictReader(published.open())] == [100]
+    assert list((tmp_path / "runs").rglob("ckpt-*.pt"))
+    shutil.copytree(tmp_path / "runs", tmp_path / "runs_copy")
+    shutil.copytree(tmp_path / "results", tmp_path / "results_copy")
     seen = []
     again = work_on_recording(run, STEPS, runs.Stop(), tmp_path / "results", tmp_path / "runs", built,
-                            report=lambda step, target, last: seen.append(step))
-    assert seen == list(range(1, STEPS + 1)) and again["resumes"] == [] and again["run_uid"] != stopped["run_uid"]
+                              report=lambda step, target, last: seen.append(step))
+    assert seen == list(range(151, STEPS + 1)) and again["finished"] and again["steps_done"] == STEPS
+    assert again["resumes"] == ["approximate"] and again["run_uid"] == stopped["run_uid"]
+    assert again["resume"].startswith("approximate")
     assert_sampler_gone(built[1])
-    straight = plan.results_root / "lock_step" / "Pendulum-v1_seed0.csv"
-    assert rows_without_time(published) == rows_without_time(straight)
+    resumed, straight = built[1].trainer, lock_step["trainer"].trainer
+    assert len(resumed.buffer) == STEPS and resumed.updates == STEPS - 50  # the Trainer's count, none lost or redone
+    assert torch.equal(resumed.buffer.storage[:150], straight.buffer.storage[:150])
+    obs_dim = resumed.agent.obs_dim
+    fresh, _ = gym.make("Pendulum-v1").reset(seed=0 + 150)
+    assert torch.allclose(resumed.buffer.storage[150, :obs_dim], torch.as_tensor(fresh, dtype=torch.float32))
+    assert not torch.equal(resumed.buffer.storage[150, :obs_dim], straight.buffer.storage[150, :obs_dim])
+    assert (resumed.policy_lags[:150] == straight.policy_lags[:150]).all()
+    assert again["async"]["policy_lag_max"] == 0 and again["async"]["updates"] == STEPS - 50
+    rows = rows_without_time(tmp_path / "results" / "lock_step" / "Pendulum-v1_seed0.csv")
+    straight_rows = rows_without_time(plan.results_root / "lock_step" / "Pendulum-v1_seed0.csv")
+    assert [int(r["step"]) for r in rows] == [100, 200, 300] and rows[0] == straight_rows[0]
+    twice = work_on_recording(run, STEPS, runs.Stop(), tmp_path / "results_copy", tmp_path / "runs_copy", built)
+    assert twice["finished"] and rows == rows_without_time(tmp_path / "results_copy" / "lock_step" / "Pendulum-v1_seed0.csv")
+    assert_sampler_gone(built[2])
+
+
+def test_load_state_dict_refuses_a_started_trainer_and_a_checkpoint_of_another_update():
+    config = AsyncSACConfig(**TINY, max_lead=0)
+    trainer = AsyncRunTrainer("Pendulum-v1", 0, config, 120)
+    try:
+        for _ in range(60):
+            trainer.step()
+        state = trainer.state_dict()
+        with pytest.raises(RuntimeError, match="before the first step"):
+            trainer.load_state_dict(state)
+    finally:
+        trainer.close()
+    with pytest.raises(ValueError, match="made with the fused update"):
+        AsyncRunTrainer("Pendulum-v1", 0, config, 120).load_state_dict({**state, "update": "fused"})
+    with pytest.raises(ValueError, match="not before this run's 50"):
+        AsyncRunTrainer("Pendulum-v1", 0, config, 50).load_state_dict(state)
 
 
 # ----------------------------------------------------------------------------------------- failures

@@ -46,6 +46,7 @@ the run is the Trainer's with the same seed, bit for bit (tests/test_robot_async
 The run queue drives the same learner loop one environment step at a time: ``AsyncRunTrainer`` (the plan's
 ``algo = "sac-async"``, configured by ``AsyncSACConfig``) takes exactly one transition per ``step()``, so that the
 queue's evaluations see as many transitions and updates as the synchronous Trainer's (tests/test_async_queue.py).
+Its checkpoints hold the learner's state; a stopped run resumes from one with a new sampler and a fresh episode.
 """
 from __future__ import annotations
 
@@ -196,6 +197,7 @@ class _SamplerSpec:
     max_lead: int | None
     control_period: float
     reset_time: float
+    first_step: int = 0  # steps already taken (a resumed run): the sampler takes first_step + 1 ... steps
 
 
 class _Shared:
@@ -247,7 +249,10 @@ def _sample(spec: _SamplerSpec, shared: _Shared) -> dict:
     env = _make(spec.env, spec.env_kwargs)
     if spec.control_period > 0 or spec.reset_time > 0:
         env = SimulatedControlPeriod(env, spec.control_period, spec.reset_time)
-    agent = SAC.for_env(env, spec.config, seed=spec.seed)  # only its actor is used: act() and its noise generator
+    # a resumed run (first_step > 0) starts a fresh episode and fresh noise, seeded seed + first_step, as the
+    # Trainer's approximate resume seeds its environment
+    seed = spec.seed + spec.first_step
+    agent = SAC.for_env(env, spec.config, seed=seed)  # only its actor is used: act() and its noise generator
     o, a = agent.obs_dim, agent.act_dim
     # views of the actor's parameters, loaded in place: act()'s numpy path holds views of the same memory
     actor_params = [p.detach().numpy() for p in agent.actor.parameters()]
@@ -257,11 +262,11 @@ def _sample(spec: _SamplerSpec, shared: _Shared) -> dict:
     version, loads = -1, 0
     act_s = env_s = wait_s = load_s = 0.0
 
-    env.action_space.seed(spec.seed)
-    obs, _ = env.reset(seed=spec.seed)
-    check_finite(0, observation=obs)
+    env.action_space.seed(seed)
+    obs, _ = env.reset(seed=seed)
+    check_finite(spec.first_step, observation=obs)
     shared.sampler_cpu_s.value = time.process_time()  # its start-up (imports, the environment) counts too
-    start, delivered = time.perf_counter(), 0
+    start, delivered = time.perf_counter(), spec.first_step
     policy_start = None  # when the first policy action was chosen
     parent, parent_checked = mp.parent_process(), [start]  # the main process (forkserver's children too)
 
@@ -280,7 +285,7 @@ def _sample(spec: _SamplerSpec, shared: _Shared) -> dict:
         return spec.max_lead is None or shared.updates.value >= allowed_updates(
             step - 1 - spec.max_lead, spec.s0, spec.update_ratio)
 
-    for step in range(1, spec.steps + 1):
+    for step in range(spec.first_step + 1, spec.steps + 1):
         waited, stop = time.perf_counter(), stopping()
         while not stop and not may_act(step):
             shared.learner_bell.wait(lambda: may_act(step))
@@ -290,7 +295,7 @@ def _sample(spec: _SamplerSpec, shared: _Shared) -> dict:
             break
         # act: uniform random actions first (as the Trainer), then the policy with the newest weights
         t0 = time.perf_counter()
-        if step == spec.config.random_steps + 1:
+        if policy_start is None and step > spec.config.random_steps:
             policy_start = t0
         if step <= spec.config.random_steps:
             action, used_version = env.action_space.sample(), -1
@@ -330,8 +335,8 @@ def _sample(spec: _SamplerSpec, shared: _Shared) -> dict:
         np.copyto(echo, mine)
     shared.sampler_actor_version.value = version
     timed = env if isinstance(env, SimulatedControlPeriod) else None
-    policy_steps = max(0, delivered - spec.config.random_steps)
-    return {"steps": delivered, "wall_s": end - start, "policy_steps": policy_steps,
+    policy_steps = max(0, delivered - max(spec.config.random_steps, spec.first_step))
+    return {"steps": delivered - spec.first_step, "wall_s": end - start, "policy_steps": policy_steps,
             "policy_wall_s": end - policy_start if policy_start is not None else 0.0,
             "act_s": act_s, "env_s": env_s, "wait_s": wait_s, "weight_loads": loads, "weight_load_s": load_s,
             "control_sleep_s": timed.slept_s if timed else 0.0, "overruns": timed.overruns if timed else 0}
@@ -388,6 +393,7 @@ class AsyncTrainer:
         self.policy_lags = np.zeros(0, dtype=np.int64)
         self.measurements: dict | None = None
         self._process = None
+        self.first_step = 0  # transitions in the buffer before this sampler's first (a resumed run's)
 
     # ------------------------------------------------------------------------------------- the run
     def run(self, steps: int) -> dict:
@@ -416,7 +422,11 @@ class AsyncTrainer:
             raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
         if self._process is not None:
             raise RuntimeError("an AsyncTrainer runs once; make a new one (or continue from a checkpoint of its agent)")
+        if steps <= self.received:
+            raise ValueError(f"steps must be more than the {self.received} steps already taken, got {steps}")
+        lags_so_far = self.policy_lags[:self.received]  # a resumed run's
         self.policy_lags = np.full(steps, -1, dtype=np.int64)
+        self.policy_lags[:self.received] = lags_so_far
         self._timing = {"update_s": 0.0, "wait_s": 0.0, "first_data": None, "first_update": None,
                         "updates_at_report": None}  # the last: the update count when the sampler's report came in
         ctx = mp.get_context(self.start_method)
@@ -425,12 +435,15 @@ class AsyncTrainer:
         actor_params = list(self.agent.actor.parameters())
         width = 2 * self.agent.obs_dim + self.agent.act_dim + 3  # obs, act, rew, next_obs, terminated, truncated
         self._shared = shared = _Shared(ctx, self.ring_size, width, sum(p.numel() for p in actor_params))
+        self.first_step = self.received
+        shared.written.value = shared.read.value = self.received  # a resumed run's count goes on from its checkpoint
+        shared.updates.value = self.updates
         self._ring = np.frombuffer(shared.ring, np.float32).reshape(self.ring_size, width)
         self._ring_versions = np.frombuffer(shared.ring_versions, np.int64)
         self._published = _param_views(np.frombuffer(shared.weights, np.float32), actor_params)
         self._publish()  # version 0: the initial weights, before the sampler's first policy action
         spec = _SamplerSpec(self.env_spec, self.env_kwargs, self.config, self.seed, steps, self.ring_size, self.s0,
-                            self.update_ratio, self.max_lead, self.control_period, self.reset_time)
+                            self.update_ratio, self.max_lead, self.control_period, self.reset_time, self.received)
         self._report_conn, child_conn = ctx.Pipe(duplex=False)
         self._report = self._failure = None  # the sampler's report, or the SamplerError it failed with
         self._process = ctx.Process(target=_sampler_main, args=(spec, shared, child_conn), daemon=True,
@@ -463,8 +476,8 @@ class AsyncTrainer:
                     timing["updates_at_report"] = self.updates
                 self._ingest(target)  # rows written just before the report
                 if self.received < target:
-                    raise SamplerError(f"the sampler reported {self._report['steps']} steps, but the learner "
-                                       f"needs {target} transitions")
+                    raise SamplerError(f"the sampler stopped after step {self._shared.written.value}, but the "
+                                       f"learner needs {target} transitions")
             owed = allowed_updates(self.received, self.s0, self.update_ratio)
             if self.received == target and (self.updates >= owed or sampler_done and self.update_ratio is None):
                 break  # owed: inf without a cap, and the free learner stops when the sampler has
@@ -662,8 +675,12 @@ class AsyncRunTrainer:
     by ``max_lead`` and the ring's size at most. With ``max_lead = 0`` and ``weight_sync_every = 1`` a run is the
     Trainer's, bit for bit.
 
-    The sampler's state (its environment mid-episode, its noise generator) is in another process and not
-    checkpointed: like an SB3 run, a stopped run restarts from step 0 (``softac.runs.RESTARTS``)."""
+    Checkpoints (``state_dict``) hold the learner's side: the agent with its optimizers, the replay buffer, the
+    counts of transitions and updates, the policy lags, the training returns and torch's generator. The sampler's
+    side (its environment mid-episode, its noise generator, the transitions it had written past the learner's count)
+    lives in another process and is not captured, so a resumed run is approximate, as the Trainer's is for an
+    environment whose state cannot be captured: a new sampler takes step ``step_count + 1`` on, from a fresh
+    episode with fresh noise, both seeded ``seed + step_count``; the learner goes on with its own state exactly."""
 
     exact_resume = False
 
@@ -714,7 +731,8 @@ class AsyncRunTrainer:
         config, now = self.config, time.perf_counter()
         learning = trainer.received - trainer.s0
         first_data, first_update = timing.get("first_data"), timing.get("first_update")
-        written = trainer._shared.written.value if trainer.started else 0
+        # this sampler's transitions (a resumed run's timings are those since its last resume)
+        written = trainer._shared.written.value - trainer.first_step if trainer.started else 0
         # the lag bound: U(t - 1) - U(t - 1 - L) <= ceil(kappa L), plus the K - 1 updates between publications
         bound = (None if config.max_lead is None else
                  math.ceil(config.update_ratio * config.max_lead - 1e-9) + config.weight_sync_every - 1)
@@ -727,18 +745,41 @@ class AsyncRunTrainer:
             "learner_wait_s": round(timing.get("wait_s", 0.0), 1),
             # transitions the sampler has written per second since the first arrived, and how far it is ahead now
             "sampler_steps_per_s": round((written - 1) / (now - first_data), 1) if first_data and written > 1 else None,
-            "sampler_ahead": written - trainer.received,
+            "sampler_ahead": written + trainer.first_step - trainer.received if trainer.started else 0,
             "sampler_cpu_s": round(self.extra_cpu_time_s(), 1),
             "max_lead": config.max_lead, "weight_sync_every": config.weight_sync_every,
             "control_period": config.control_period, "start_method": trainer.start_method}}
 
     def state_dict(self) -> dict:
-        """Only the step count: the sampler's state lives in another process (see the class's docstring)."""
-        return {"step_count": self.step_count}
+        """The learner's state (plain tensors and JSON, as the Trainer's); the sampler's is not in it (see above)."""
+        trainer = self.trainer
+        return {"agent": self.agent.state_dict(), "buffer": trainer.buffer.state_dict(),
+                "step_count": trainer.received, "updates": trainer.updates,
+                "policy_lags": torch.from_numpy(trainer.policy_lags[:trainer.received].copy()),
+                "episode_returns": torch.tensor(trainer.episode_returns, dtype=torch.float64),
+                "torch_rng": torch.get_rng_state(), "update": self.update_name, "env_exact": False}
 
     def load_state_dict(self, state: dict):
-        raise NotImplementedError("an asynchronous run cannot resume from a checkpoint (the sampler's environment and "
-                                  "noise live in its own process); the run queue restarts it from step 0")
+        """Continue from ``state_dict()``, before the first ``step()``: the learner as it was; the next sampler
+        from a fresh episode (approximate, ``exact_resume`` is False)."""
+        trainer = self.trainer
+        if trainer.started:
+            raise RuntimeError("load_state_dict must come before the first step(): this sampler has started")
+        if state.get("update") != self.update_name:
+            raise ValueError(f"this checkpoint was made with the {state.get('update')} update and this trainer uses "
+                             f"the {self.update_name} one; resume with the config it was made with")
+        steps_done = int(state["step_count"])
+        if not 0 <= steps_done < self.steps:
+            raise ValueError(f"the checkpoint is at {steps_done} steps, not before this run's {self.steps}")
+        self.agent.load_state_dict(state["agent"])
+        trainer.buffer.load_state_dict(state["buffer"])
+        if len(trainer.buffer) != steps_done:
+            raise ValueError(f"the checkpoint's buffer holds {len(trainer.buffer)} transitions, not its "
+                             f"{steps_done} steps")
+        trainer.received, trainer.updates = steps_done, int(state["updates"])
+        trainer.policy_lags = state["policy_lags"].numpy().astype(np.int64)
+        trainer.episode_returns, trainer.episode_return = state["episode_returns"].tolist(), 0.0
+        torch.set_rng_state(state["torch_rng"])
 
 
 def async_trainer(run, config: AsyncSACConfig) -> AsyncRunTrainer:
