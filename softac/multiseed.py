@@ -27,7 +27,8 @@ draws, from generators of the same kind, in the same order, without changing the
     torch's global generator is in after ``SAC.for_env(..., seed=seeds[i])`` (the single Trainer draws these from
     the global generator, starting there): per update, randint (B,), then eps (B, A) for s', then (B, A) for s;
   * its exploration eps come from ``rngs[i]``, numpy's default_rng(seeds[i]) as ``SAC.rng`` (the CPU act path);
-    on another device from ``generators[i]``, as SAC.act's randn there;
+    on another device from ``generators[i]``, as SAC.act's randn there; chapter 7's correlated noise (OU, pink;
+    CPU only) from its own noise source ``noises[i]``, drawing from ``rngs[i]`` and reset at its episode ends;
   * its random warm-up actions and its environment from its own environment's generators, seeded as Trainer seeds
     them.
 Only the arithmetic differs (batched products instead of single ones), and on the CPU at one thread not in a bit:
@@ -73,6 +74,15 @@ def stack_batches(batches: list[Batch]) -> Batch:
     return Batch(*(torch.stack(field) for field in zip(*batches)))
 
 
+def _noise_copy(agent: SAC, rng: np.random.Generator):
+    """A copy of ``agent``'s correlated exploration noise (its state included) that draws from ``rng``."""
+    from softac.robot.noise import exploration_noise
+
+    noise = exploration_noise(agent.config, agent.act_dim, rng)  # building one draws nothing
+    noise.load_state_dict(agent.exploration_noise.state_dict())
+    return noise
+
+
 def _device_rng_state(device: torch.device) -> torch.Tensor:
     """The state of torch's default generator on ``device``: where an ordinary SAC on it draws its update noise."""
     return torch.cuda.get_rng_state(device) if device.type == "cuda" else torch.random.get_rng_state()
@@ -92,9 +102,9 @@ class MultiSeedSAC:
         self.config, self.device = first.config, first.device
         if self.device.type not in ("cpu", "cuda"):
             raise ValueError(f"the multi-seed update needs torch's fused Adam (cpu or cuda); the agents are on {self.device}")
-        if getattr(self.config, "exploration_noise", "white") != "white":
-            raise ValueError(f"MultiSeedSAC explores with white noise only; the config asks for "
-                             f"exploration_noise={self.config.exploration_noise!r}")
+        if getattr(self.config, "exploration_noise", "white") != "white" and self.device.type != "cpu":
+            raise ValueError(f"MultiSeedSAC explores with {self.config.exploration_noise} noise on the CPU only "
+                             f"(SAC's numpy act path); the agents are on {self.device}")
         for k, agent in enumerate(agents):
             same = (agent.config == self.config and agent.device == self.device and agent.obs_dim == first.obs_dim
                     and np.array_equal(agent.action_low, first.action_low)
@@ -112,10 +122,12 @@ class MultiSeedSAC:
         self._scale_np, self._center_np = first._scale_np, first._center_np
         self.generators = generators
         self.rngs = []  # the exploration eps of the CPU act path, one numpy Generator per learner as SAC.rng
+        self.noises = []  # chapter 7's correlated eps (None: white, from rngs[i]), each drawing from rngs[i]
         for agent in agents:
             rng = np.random.default_rng()
             rng.bit_generator.state = agent.rng.bit_generator.state
             self.rngs.append(rng)
+            self.noises.append(None if agent.exploration_noise is None else _noise_copy(agent, rng))
 
         def stacked(tensors):  # a new tensor: the agents are copied, not shared
             return torch.stack([t.detach() for t in tensors])
@@ -213,7 +225,14 @@ class MultiSeedSAC:
                                            "exp_avg": state["exp_avg"][i].reshape(p.shape).clone(),
                                            "exp_avg_sq": state["exp_avg_sq"][i].reshape(p.shape).clone()}
         agent.rng.bit_generator.state = self.rngs[i].bit_generator.state
+        if agent.exploration_noise is not None:
+            agent.exploration_noise.load_state_dict(self.noises[i].state_dict())
         return agent
+
+    def end_episode(self, i: int):
+        """Learner i's episode ended: its correlated noise starts afresh, as SAC.end_episode (white: nothing)."""
+        if self.noises[i] is not None:
+            self.noises[i].reset()
 
     # ------------------------------------------------------------------------------------- acting
     def actor_forward(self, obs: torch.Tensor):
@@ -270,7 +289,8 @@ class MultiSeedSAC:
         if deterministic:
             u = mean
         else:
-            eps = np.stack([rng.standard_normal(A, dtype=np.float32) for rng in self.rngs])
+            eps = np.stack([rng.standard_normal(A, dtype=np.float32) if noise is None else noise.sample()
+                            for rng, noise in zip(self.rngs, self.noises)])  # as SAC's numpy path draws it
             u = mean + np.exp(log_std) * eps
         return (self._center_np + self._scale_np * np.tanh(u)).astype(np.float32)
 
@@ -286,6 +306,8 @@ class MultiSeedSAC:
             "alpha_optimizer": self.alpha_optimizer.state_dict(),
             "numpy_rngs": json.dumps([rng.bit_generator.state for rng in self.rngs]),
             "generators": torch.stack([g.get_state() for g in self.generators]),
+            **({"exploration_noises": [noise.state_dict() for noise in self.noises]}
+               if self.noises[0] is not None else {}),
         }
 
     def load_state_dict(self, state: dict):
@@ -306,6 +328,9 @@ class MultiSeedSAC:
             rng.bit_generator.state = saved
         for generator, saved in zip(self.generators, state["generators"], strict=True):
             generator.set_state(saved.clone())
+        if self.noises[0] is not None:
+            for noise, saved in zip(self.noises, state["exploration_noises"], strict=True):
+                noise.load_state_dict(saved)
 
 
 class MultiSeedReplayBuffer:
@@ -747,6 +772,7 @@ class MultiSeedTrainer:
                 self.episode_return[i], self.episode_length[i] = 0.0, 0
                 self.obs[i], _ = env.reset()
                 check_finite(step, observation=self.obs[i])
+                self.agent.end_episode(i)
         # 4. learn: one batched gradient step (all learners) per environment step once the random phase is over
         if step > config.random_steps and len(self.buffer) >= config.batch_size:
             for _ in range(config.updates_per_step):
@@ -805,6 +831,7 @@ class MultiSeedTrainer:
             for i, (env, seed) in enumerate(zip(self.envs, self.seeds)):
                 env.action_space.seed(seed + self.step_count)
                 self.obs[i], _ = env.reset(seed=seed + self.step_count)
+                self.agent.end_episode(i)
             self.episode_return[:], self.episode_length[:] = 0.0, 0
 
     # ------------------------------------------------------------------------------------- one run per seed

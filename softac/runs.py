@@ -911,12 +911,11 @@ class _Lane:
 # ---------------------------------------------------------------------------------------------- packing
 def pack_key(run: Run) -> tuple | None:
     """What runs packed into one process must share (all but the seed), or None for a run that cannot be packed:
-    softac.multiseed trains SAC with the fused update and white exploration noise, from its own start (no
-    continuation) and without info values in its buffer."""
+    softac.multiseed trains SAC with the fused update (any exploration noise: white, OU, pink), from its own start
+    (no continuation) and without info values in its buffer."""
     if run.algo != "sac" or run.info_keys or run.start_from:
         return None
-    overrides = run.overrides
-    if overrides.get("fused_update", True) is False or overrides.get("exploration_noise", "white") != "white":
+    if run.overrides.get("fused_update", True) is False:
         return None
     return (run.env_id, run.config, run.eval_every, run.eval_episodes, run.checkpoint_every, run.steps,
             run.export_actor, run.log_episodes, *(getattr(run, option) for option in DIAGNOSTICS))

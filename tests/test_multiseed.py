@@ -8,6 +8,7 @@ Named wrong answers (batches or noise given to the wrong learner, one temperatur
 used by another) are shown to fail the same comparisons.
 """
 import copy
+from dataclasses import replace
 import math
 
 import gymnasium as gym
@@ -243,10 +244,58 @@ def test_mismatched_agents_and_bad_input_are_refused_with_clear_errors():
         MultiSeedTrainer("Pendulum-v1", [0], SACConfig(fused_update=False))
 
 
-def test_correlated_exploration_noise_is_refused():
-    agent = make_agent(config=SACConfig(hidden=(16, 16), exploration_noise="ou"), **NON_SYMMETRIC)
-    with pytest.raises(ValueError, match="white noise only"):
-        MultiSeedSAC([agent], [torch.Generator()])
+@cuda
+def test_correlated_exploration_noise_is_refused_off_the_cpu():
+    agent = SAC(5, np.array(NON_SYMMETRIC["low"]), np.array(NON_SYMMETRIC["high"]),
+                SACConfig(hidden=(16, 16), exploration_noise="ou"), seed=0, device="cuda")
+    with pytest.raises(ValueError, match="on the CPU only"):
+        MultiSeedSAC([agent], [torch.Generator(device="cuda")])
+
+
+@pytest.mark.parametrize("noise", ["ou", "pink"])
+def test_with_correlated_noise_each_learner_runs_the_single_trainers_run_and_resumes_as_one(noise, tmp_path):
+    """Chapter 7's OU and pink exploration noise: Pendulum-v1, seeds 0 and 1, 450 steps crossing two episode ends
+    (where each learner's noise restarts, SAC.end_episode): learner i's transitions and noise state equal
+    Trainer("Pendulum-v1", seed=i)'s, and learner i's ordinary checkpoint at step 300 (trainer_state_dict), resumed
+    alone by a Trainer, continues as the multi-seed learner does. Named wrong answer: the noise never reset at an
+    episode's end differs from the Trainer's after step 200."""
+    config = replace(PENDULUM, exploration_noise=noise, noise_horizon=64, ou_correlation=0.9)  # 200 = 3 x 64 + 8
+    seeds, steps = [0, 1], 450
+    singles = []
+    for seed in seeds:
+        single = Trainer("Pendulum-v1", seed=seed, config=config, capacity=steps)
+        for _ in range(steps):
+            single.step()
+        singles.append(single)
+    multi = MultiSeedTrainer("Pendulum-v1", seeds, config, capacity=steps)
+    for _ in range(300):
+        multi.step()
+    halfway = [multi.trainer_state_dict(i) for i in range(len(seeds))]
+    for _ in range(steps - 300):
+        multi.step()
+    for i, single in enumerate(singles):
+        torch.testing.assert_close(multi.buffer.storage[i, :steps], single.buffer.storage[:steps], rtol=0, atol=1e-5)
+        assert multi.agent.rngs[i].bit_generator.state == single.agent.rng.bit_generator.state
+        learner_noise = multi.agent.learner(i).exploration_noise.state_dict()
+        for key, value in single.agent.exploration_noise.state_dict().items():
+            assert (value is None and learner_noise[key] is None) or torch.equal(torch.as_tensor(value),
+                                                                                  torch.as_tensor(learner_noise[key]))
+        alone = Trainer("Pendulum-v1", seed=seeds[i], config=config, capacity=steps)
+        path = tmp_path / f"seed{i}.pt"
+        atomic_save(halfway[i], path)
+        alone.load_state_dict(load_verified(path))
+        for _ in range(steps - 300):
+            alone.step()
+        torch.testing.assert_close(alone.buffer.storage[:steps], single.buffer.storage[:steps], rtol=0, atol=1e-5)
+    never_reset = MultiSeedTrainer("Pendulum-v1", seeds, config, capacity=steps)
+    never_reset.agent.end_episode = lambda i: None
+    for _ in range(steps):
+        never_reset.step()
+    actions = slice(3, 4)  # Pendulum: 3 observation numbers, then the action
+    torch.testing.assert_close(never_reset.buffer.storage[0, :200, actions], singles[0].buffer.storage[:200, actions],
+                               rtol=0, atol=1e-5)
+    assert not torch.allclose(never_reset.buffer.storage[0, 200:steps, actions],
+                              singles[0].buffer.storage[200:steps, actions], atol=1e-3)
 
 
 # ------------------------------------------------------------------ the trainer

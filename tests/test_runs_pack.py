@@ -232,7 +232,10 @@ def test_what_cannot_be_packed_is_not(tmp_path):
         """), tmp_path / "results")
     keys = {key: runs.pack_key(run) for key, run in plan.runs.items()}
     assert keys["a/Pendulum-v1_seed0"] == keys["a/Pendulum-v1_seed2"] != keys["b/Pendulum-v1_seed0"]
-    assert all(keys[k] is None for k in keys if k.startswith(("reference", "td3", "pink")))
+    assert all(keys[k] is None for k in keys if k.startswith(("reference", "td3")))
+    # correlated exploration noise packs (softac.multiseed draws each learner's from its own source), but not with white
+    assert keys["pink/Pendulum-v1_seed0"] == keys["pink/Pendulum-v1_seed1"] is not None
+    assert keys["pink/Pendulum-v1_seed0"] not in {keys[k] for k in keys if not k.startswith("pink")}
     with pytest.raises(ValueError, match="differ only in their seeds"):
         runs.work_on_pack([plan.runs["a/Pendulum-v1_seed0"], plan.runs["b/Pendulum-v1_seed1"]], 300, runs.Stop(),
                           plan.results_root, tmp_path / "runs")
