@@ -241,18 +241,20 @@ def test_a_finished_run_leaves_no_sampler_and_measured_no_lag(lock_step):
 def test_a_stopped_run_resumes_from_its_checkpoint_with_a_fresh_episode(lock_step, tmp_path):
     """Stopped at 150, it leaves a checkpoint and no sampler. Resumed, the queue steps 151...300 only, the learner
     goes on from its own state (buffer, update count, policy lags) and a new sampler starts a fresh episode seeded
-    seed + 150, so the first 150 transitions are the unstopped run's and the 151st is not. Resuming twice from one
-    checkpoint gives one run (lock step: the timing decides nothing)."""
-    import shutil
+    seed + 150, so the first 150 transitions are the unstopped run's and the 151st is not. In lock step the resumed
+    run is, bit for bit, a synchronous Trainer loaded with the checkpoint's learner (its generator included) that
+    resumes approximately and explores with the new sampler's generator, default_rng(seed + 150)."""
+    import numpy as np
+
+    from softac.checkpoint import latest_good
 
     plan, built = lock_step["plan"], []
     run = plan.runs["lock_step/Pendulum-v1_seed0"]
     stopped = work_on_recording(run, STEPS, StopAfter(150), tmp_path / "results", tmp_path / "runs", built)
     assert stopped["steps_done"] == 150 and not stopped["finished"]
     assert_sampler_gone(built[0])
-    assert list((tmp_path / "runs").rglob("ckpt-*.pt"))
-    shutil.copytree(tmp_path / "runs", tmp_path / "runs_copy")
-    shutil.copytree(tmp_path / "results", tmp_path / "results_copy")
+    state = latest_good(runs.RunFiles(run, tmp_path / "runs").checkpoints())[1]["trainer"]
+    assert state["step_count"] == 150 and state["updates"] == 100
     seen = []
     again = work_on_recording(run, STEPS, runs.Stop(), tmp_path / "results", tmp_path / "runs", built,
                               report=lambda step, target, last: seen.append(step))
@@ -272,9 +274,48 @@ def test_a_stopped_run_resumes_from_its_checkpoint_with_a_fresh_episode(lock_ste
     rows = rows_without_time(tmp_path / "results" / "lock_step" / "Pendulum-v1_seed0.csv")
     straight_rows = rows_without_time(plan.results_root / "lock_step" / "Pendulum-v1_seed0.csv")
     assert [int(r["step"]) for r in rows] == [100, 200, 300] and rows[0] == straight_rows[0]
-    twice = work_on_recording(run, STEPS, runs.Stop(), tmp_path / "results_copy", tmp_path / "runs_copy", built)
-    assert twice["finished"] and rows == rows_without_time(tmp_path / "results_copy" / "lock_step" / "Pendulum-v1_seed0.csv")
-    assert_sampler_gone(built[2])
+    synchronous = Trainer("Pendulum-v1", seed=0, config=SACConfig(**TINY), capacity=STEPS)
+    synchronous.load_state_dict({**state, "learning": True})  # env_exact False: a fresh episode seeded 0 + 150
+    synchronous.agent.rng = np.random.default_rng(0 + 150)
+    for _ in range(STEPS - 150):
+        synchronous.step()
+    assert torch.equal(resumed.buffer.storage, synchronous.buffer.storage)
+    assert all(torch.equal(p, q) for p, q in zip(resumed.agent.actor.parameters(), synchronous.agent.actor.parameters()))
+
+
+def test_a_resume_past_the_rings_size_goes_on():
+    """A 16-row ring, resumed at 220 (past 13 laps of it): the counts go on from the checkpoint's, so the sampler
+    neither waits for ring slots the learner freed before the stop nor overwrites rows not yet read; the training
+    episode that ended at 200 is kept (the next, fresh at 221, ends after 300)."""
+    import threading
+
+    config = AsyncSACConfig(**TINY, max_lead=0)
+    first = AsyncRunTrainer("Pendulum-v1", 0, config, 300)
+    first.trainer.ring_size = 16
+    try:
+        for _ in range(220):
+            first.step()
+        state = first.state_dict()
+    finally:
+        first.close()
+    second = AsyncRunTrainer("Pendulum-v1", 0, config, 300)
+    second.trainer.ring_size = 16
+    second.load_state_dict(state)
+    finished = []
+
+    def rest():
+        while second.step_count < 300:
+            second.step()
+        finished.append(True)
+
+    worker = threading.Thread(target=rest, daemon=True)
+    worker.start()
+    worker.join(120)
+    second.close()
+    assert finished, "the resumed run stalled"
+    assert second.trainer.updates == 300 - 50 and len(second.trainer.buffer) == 300
+    assert torch.equal(second.trainer.buffer.storage[:220], first.trainer.buffer.storage[:220])
+    assert len(first.trainer.episode_returns) == 1 and second.trainer.episode_returns == first.trainer.episode_returns
 
 
 def test_load_state_dict_refuses_a_started_trainer_and_a_checkpoint_of_another_update():

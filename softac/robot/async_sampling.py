@@ -441,7 +441,7 @@ class AsyncTrainer:
         self._ring = np.frombuffer(shared.ring, np.float32).reshape(self.ring_size, width)
         self._ring_versions = np.frombuffer(shared.ring_versions, np.int64)
         self._published = _param_views(np.frombuffer(shared.weights, np.float32), actor_params)
-        self._publish()  # version 0: the initial weights, before the sampler's first policy action
+        self._publish()  # version self.updates (0 at the start): the weights before the sampler's first policy action
         spec = _SamplerSpec(self.env_spec, self.env_kwargs, self.config, self.seed, steps, self.ring_size, self.s0,
                             self.update_ratio, self.max_lead, self.control_period, self.reset_time, self.received)
         self._report_conn, child_conn = ctx.Pipe(duplex=False)
@@ -461,7 +461,7 @@ class AsyncTrainer:
         batch_size, sync_every, timing = self.config.batch_size, self.weight_sync_every, self._timing
         while True:
             self._ingest(target)
-            if timing["first_data"] is None and self.received:
+            if timing["first_data"] is None and self.received > self.first_step:  # this sampler's first row
                 timing["first_data"] = time.perf_counter()
             try:
                 sampler_done = self._sampler_finished()
@@ -773,8 +773,8 @@ class AsyncRunTrainer:
             raise ValueError(f"the checkpoint is at {steps_done} steps, not before this run's {self.steps}")
         self.agent.load_state_dict(state["agent"])
         trainer.buffer.load_state_dict(state["buffer"])
-        if len(trainer.buffer) != steps_done:
-            raise ValueError(f"the checkpoint's buffer holds {len(trainer.buffer)} transitions, not its "
+        if trainer.buffer.added != steps_done:  # added: every row ever stored (len() stops at the capacity)
+            raise ValueError(f"the checkpoint's buffer was given {trainer.buffer.added} transitions, not its "
                              f"{steps_done} steps")
         trainer.received, trainer.updates = steps_done, int(state["updates"])
         trainer.policy_lags = state["policy_lags"].numpy().astype(np.int64)
