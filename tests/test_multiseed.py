@@ -344,10 +344,12 @@ def test_each_learner_of_the_multi_seed_trainer_runs_exactly_the_single_trainers
         compare(rotated)
 
 
-def test_a_multi_seed_trainer_resumed_from_a_checkpoint_continues_exactly(tmp_path):
+@pytest.mark.parametrize("noise", ["white", "ou", "pink"])
+def test_a_multi_seed_trainer_resumed_from_a_checkpoint_continues_exactly(tmp_path, noise):
     """Saved mid-episode after learning started (step 150 of Pendulum's 200-step episodes), through a file: the
-    resumed trainer's next 60 steps give bit-for-bit the uninterrupted one's transitions, learners and generators."""
-    config = SACConfig(hidden=(16, 16), batch_size=16, random_steps=100)
+    resumed trainer's next 60 steps (across an episode end) give bit-for-bit the uninterrupted one's transitions,
+    learners and generators, with each kind of exploration noise (a correlated one's state is in the checkpoint)."""
+    config = SACConfig(hidden=(16, 16), batch_size=16, random_steps=100, exploration_noise=noise, noise_horizon=64)
     seeds = [4, 5]
     trainer = MultiSeedTrainer("Pendulum-v1", seeds, config, capacity=300)
     for _ in range(150):
@@ -378,11 +380,14 @@ def test_a_multi_seed_trainer_resumed_from_a_checkpoint_continues_exactly(tmp_pa
         MultiSeedTrainer("Pendulum-v1", [4, 6], config, capacity=300).load_state_dict(saved)
 
 
-def test_each_learners_run_moves_between_one_multi_seed_trainer_and_ordinary_trainer_checkpoints(tmp_path):
+@pytest.mark.parametrize("noise", ["white", "ou", "pink"])
+def test_each_learners_run_moves_between_one_multi_seed_trainer_and_ordinary_trainer_checkpoints(tmp_path, noise):
     """trainer_state_dict(i) is Trainer.state_dict()'s format: Trainer(seed_i) loads it (through a file) and its next
     60 steps are learner i's next 60 here; and S such checkpoints load back into a MultiSeedTrainer, which continues
-    bit for bit as the uninterrupted one (the run queue may keep one ordinary checkpoint per run)."""
-    config = SACConfig(hidden=(16, 16), batch_size=16, random_steps=100)
+    bit for bit as the uninterrupted one (the run queue may keep one ordinary checkpoint per run). With each kind of
+    exploration noise; and without the environments' states (an approximate resume: fresh episodes, fresh noise)
+    the rejoined trainer's learner i still continues as Trainer(seed_i) resumed from the same checkpoint does."""
+    config = SACConfig(hidden=(16, 16), batch_size=16, random_steps=100, exploration_noise=noise, noise_horizon=64)
     seeds = [2, 3]
     multi = MultiSeedTrainer("Pendulum-v1", seeds, config, capacity=300)
     for _ in range(150):
@@ -412,6 +417,25 @@ def test_each_learners_run_moves_between_one_multi_seed_trainer_and_ordinary_tra
         assert multi.episode_returns[i] == pytest.approx(single.episode_returns, rel=1e-6)
     with pytest.raises(ValueError, match="one checkpoint per seed"):
         rejoined.load_trainer_state_dicts([multi.trainer_state_dict(0)])
+    # approximate: the checkpoints without the environments' states
+    approximate = []
+    for i in range(2):
+        state = load_verified(tmp_path / f"seed{i}.pt")
+        state.pop("env")
+        approximate.append({**state, "env_exact": False})
+    rejoined = MultiSeedTrainer("Pendulum-v1", seeds, config, capacity=300)
+    rejoined.load_trainer_state_dicts(approximate)
+    assert not rejoined.exact_resume
+    for _ in range(60):
+        rejoined.step()
+    for i, seed in enumerate(seeds):
+        single = Trainer("Pendulum-v1", seed=seed, config=config, capacity=300)
+        single.load_state_dict(approximate[i])
+        assert not single.exact_resume
+        for _ in range(60):
+            single.step()
+        torch.testing.assert_close(rejoined.buffer.storage[i, :210], single.buffer.storage[:210], rtol=0, atol=1e-5)
+        assert not torch.equal(rejoined.buffer.storage[i, 150:210], multi.buffer.storage[i, 150:210])  # fresh episodes
 
 
 def test_evaluation_uses_each_learners_deterministic_action_on_trains_evaluation_seeds():
