@@ -111,6 +111,34 @@ def test_packed_runs_give_each_run_exactly_its_results_alone_and_resume_alone_or
     assert published["packed_with"] == [keys[2]] and published["cpu_time_s"] > 0  # core_hours rounds to 0 here
 
 
+def test_packed_runs_with_pink_noise_give_each_run_its_results_alone(tmp_path, exact_blas):
+    """Chapter 7's pink exploration noise through the queue: Pendulum-v1 seeds 0 and 1 to 450 steps (two episode
+    ends, where each run's noise restarts), packed and stopped at 250, resumed packed from the runs' ordinary
+    checkpoints: every evaluation row and final agent equals the run's alone."""
+    plan_path = write_plan(tmp_path, """
+        [[experiment]]
+        name = "pink"
+        chapter = 7
+        results = "pink"
+        envs = ["Pendulum-v1"]
+        seeds = [0, 1]
+        steps = 450
+        config = { hidden = [32, 32], random_steps = 100, batch_size = 32, exploration_noise = "pink", noise_horizon = 64 }
+        """)
+    keys = [f"pink/Pendulum-v1_seed{seed}" for seed in range(2)]
+    alone = runs.load_plan(plan_path, tmp_path / "alone")
+    for key in keys:
+        runs.work_on(alone.runs[key], 450, runs.Stop(), alone.results_root, tmp_path / "runs_alone")
+    packed = runs.load_plan(plan_path, tmp_path / "packed")
+    root = tmp_path / "runs_packed"
+    runs.work_on_pack([packed.runs[k] for k in keys], 450, StopAfter(250), packed.results_root, root)
+    metas = runs.work_on_pack([packed.runs[k] for k in keys], 450, runs.Stop(), packed.results_root, root)
+    assert all(m["finished"] and m["resumes"] == ["exact"] for m in metas)
+    for key in keys:
+        assert rows_without_time(packed.results_root / f"{key}.csv") == rows_without_time(alone.results_root / f"{key}.csv")
+        assert same_weights(final_weights(root, key), final_weights(tmp_path / "runs_alone", key)), key
+
+
 def _steps_equal(S: int, steps: int, config: SACConfig = SACConfig(), obs_dim: int = 17, act_dim: int = 6) -> bool:
     """Whether ``steps`` multi-seed updates of S learners leave every parameter, target and temperature bit-equal
     to S single fused updates on the same batches and noise."""
