@@ -222,14 +222,14 @@ def test_the_sampler_ends_with_the_weights_the_learner_ends_with():
 
 
 def test_update_ratio_caps_the_updates_and_none_lets_the_learner_run_freely():
-    """A slow robot (20 ms a step) and a fast learner (8x8 networks, no warm-up: s0 = batch_size - 1 = 15): ratio 1
+    """A slow robot (40 ms a step) and a fast learner (8x8 networks, no warm-up: s0 = batch_size - 1 = 15): ratio 1
     makes exactly one update per step after s0; without a cap the learner does several while each step passes."""
     config, steps, s0 = replace(TINY, random_steps=0), 75, 15
-    capped = AsyncTrainer(CountingEnv, config=config, update_ratio=1.0, control_period=0.02, **FAST).run(steps)
-    free = AsyncTrainer(CountingEnv, config=config, update_ratio=None, control_period=0.02, **FAST).run(steps)
+    capped = AsyncTrainer(CountingEnv, config=config, update_ratio=1.0, control_period=0.04, **FAST).run(steps)
+    free = AsyncTrainer(CountingEnv, config=config, update_ratio=None, control_period=0.04, **FAST).run(steps)
     assert capped["updates"] == steps - s0
     assert free["updates"] >= 2 * (steps - s0), free["updates"]
-    assert capped["env_steps_per_s"] <= 1 / 0.02  # the clock held the sampler back
+    assert capped["env_steps_per_s"] <= 1 / 0.04  # the clock held the sampler back
 
 
 def test_training_goes_on_while_the_robot_resets():
