@@ -47,6 +47,7 @@
 
 # %%
 import inspect
+import json
 import math
 from dataclasses import fields, replace
 
@@ -70,7 +71,8 @@ from softac.envs import make_env
 from softac.distributions import log_one_minus_tanh_sq
 from softac.plotting import plot_learning_curves
 from softac.results import (iqm_cell, column_by_seed, column_statistics, experiment_state, method_statistics,
-                            method_table, plot_method_curves, rank_comparison, setting_spread)
+                            method_table, plot_method_curves, rank_comparison, separation_everywhere,
+                            setting_spread)
 from softac.runs import ALGORITHMS, load_plan
 from softac.sac import SAC, SACConfig, polyak_update
 from softac.train import evaluate, train
@@ -612,9 +614,16 @@ for name in ["ch05-robots-100k", *CH06]:
 # committed seeds to say, below.
 #
 # **What would count as evidence.** At 100k steps, every seed of one learner above every seed of another, on both
-# robots. Even that is weak: the exact two-sided Mann-Whitney test over three seeds each cannot give less than
-# $p = 2/\binom{6}{3} = 0.10$ (computed below), so no ordering of two learners by three seeds each is significant at 5%,
-# and overlapping seeds order nothing. The sentences after the table say, for each pair, which of these holds.
+# robots. On one robot that is weak: the exact two-sided Mann-Whitney test over three seeds each cannot give less than
+# $p = 2/\binom{6}{3} = 0.10$ (computed below), so no ordering by one robot's three seeds each is significant at 5%,
+# and overlapping seeds order nothing. On both robots at once it is stronger: if on each robot the two learners'
+# seeds came from one distribution (every split of the six pooled seeds equally likely, the robots independent),
+# complete separation in one common direction on both would have probability $2 \cdot (1/20)^2 = 0.005$
+# (`softac.results.separation_everywhere`; four learners are compared with SAC, so even counted four times over it
+# stays at 0.02). That p is only as good as the criterion's being fixed before the runs, as this one was. One more
+# check guards against a verdict that one evaluation makes: the same criterion on each seed's mean over the
+# evaluations of the last fifth of its steps (80k to 100k: five evaluations, PPO's three), since a seed's return at
+# a single evaluation swings by hundreds on Hopper. The sentences after the table say, for each pair, which holds.
 #
 # Where each experiment stands, read from the committed results (an experiment that has not run says so, with the
 # compute it needs):
@@ -672,6 +681,48 @@ def against_sac(methods: dict, env_ids: list[str], reference: str = "SAC") -> li
 for sentence in against_sac(comparison, ROBOTS):
     print(sentence.replace("PPO at 1M against SAC: ", "PPO at 1M against SAC at 100k: "))
 
+
+def late_means(run: dict, step: int) -> np.ndarray:
+    """Each seed's mean return over its evaluations in the last fifth of ``step`` steps (0.8 step to step); only
+    the seeds that have every one of them."""
+    window = (run["steps"] >= 0.8 * step) & (run["steps"] <= step)
+    values = run["returns"][:, window]
+    return values[np.isfinite(values).all(axis=1)].mean(axis=1) if window.any() else np.array([])
+
+
+def on_both_robots(methods: dict, label: str, reference: str = "SAC") -> dict | None:
+    """The criterion on both robots at once, at the final step and on the late means: (direction, p) or None."""
+    at_end, late = [], []
+    for env_id in ROBOTS:
+        stats = method_statistics(methods, env_id)
+        if stats[label] is None or stats[reference] is None:
+            return None
+        at_end.append((stats[reference].returns, stats[label].returns))
+        late.append(tuple(late_means(methods[name][0][env_id], methods[name][1]) for name in (reference, label)))
+    if any(x.size == 0 for pair in late for x in pair):
+        return None
+    return {"at the end": separation_everywhere(at_end), "late means": separation_everywhere(late), "late": late}
+
+
+def both_robots_sentence(label: str, verdict: dict | None, reference: str = "SAC") -> str:
+    if verdict is None:
+        return f"{label} against {reference}: not on both robots yet"
+    parts = []
+    for when, result in (("at the final evaluation", verdict["at the end"]), ("on the late means", verdict["late means"])):
+        if result is None:
+            parts.append(f"{when}, not separated on both robots in one direction")
+        else:
+            higher = reference if result[0] > 0 else label
+            parts.append(f"{when}, every {higher} seed above on both robots (p = {result[1]:.3f})")
+    late = "; ".join(f"{env_id}: {reference} {', '.join(f'{v:,.0f}' for v in ref)} against "
+                     f"{', '.join(f'{v:,.0f}' for v in other)}" for env_id, (ref, other) in zip(ROBOTS, verdict["late"]))
+    return f"{label} against {reference}: {'; '.join(parts)}. Late means per seed, {late}"
+
+
+both_robots = {label: on_both_robots(comparison, label) for label in comparison if label != "SAC"}
+for label, verdict in both_robots.items():
+    print(both_robots_sentence(label + (" (its last fifth: 800k to 1M)" if label == "PPO at 1M" else ""), verdict))
+
 # %% [markdown]
 # The curves, mean over seeds with a band from the worst to the best seed, dashed where some seed has not reached
 # the step yet (a learner without committed results is
@@ -711,8 +762,10 @@ else:
 #
 # Each ablation changes one piece of `SACConfig()` and runs three seeds on Hopper-v5 for 100k steps. Each is compared
 # with SAC as it is, run by the same code on the same seeds (`ch06-twin-q`, whose diagnostics leave its training
-# untouched): chapter 5's three Hopper seeds were made by earlier code, which today's does not repeat row for row, so
-# a difference from them would mix the ablation with the code's changes. They stay in the table, as a second set of
+# untouched): chapter 5's three Hopper seeds were made by earlier code, which today's does not repeat row for row (a
+# one-off check, not rerun here: today's code on chapter 5's own plan entry, seed 0, evaluates 202.12 at 10k, as
+# `ch06-twin-q`'s seed 0 does, where chapter 5's committed row says 213.95), so a difference from them would mix the
+# ablation with the code's changes. They stay in the table, as a second set of
 # SAC seeds. Hopper is the cheapest of the robots whose episodes end when they fall, and we expect the
 # pieces ablated here (how much the policy explores, how biased its critics are) to matter most where one bad step
 # ends the episode: a reason for the choice, not a finding. Its three SAC seeds in chapter 5 ended far apart (the
@@ -824,10 +877,13 @@ plot_robots(ablations, ["Hopper-v5"], "Hopper-v5 ablations, 100k steps", xmax=10
 # whenever no measured episode lasts beyond 541 steps, and `benchmarks/remeasure_overestimation.py` repeats a run's
 # measurement from its checkpoint under both: at 100k it gave every `ch06-twin-q` seed's published bias under both
 # rules alike (its episodes there lasted 142 to 315 steps; a one-off check, not rerun by this chapter). Earlier
-# evaluations of a twin-critic seed may differ from today's rule where one of its episodes was longer. The first two
-# evaluations of `ch06-single-q` (5k and 10k steps) were also made under the earlier rule, by a worker started before
-# the change, with episodes of about 90 steps on average (its rows' `mc_states` over 10 episodes); its metadata
-# names the rule of its later evaluations. The code, line for line:
+# evaluations of a twin-critic seed may differ from today's rule where one of its episodes was longer; where they
+# differ, the earlier rule counts the late states of terminated episodes, whose returns are biased low, so it reads
+# the bias high (the test above). The twin seeds' late means below (80k to 100k) are therefore, if anything, too
+# high, which makes "one critic above two" the conservative reading. The first two evaluations of `ch06-single-q`
+# (5k and 10k steps) were also made under the earlier rule, by a worker started before the change, with episodes of
+# at most about 90 steps on average (19 to 23 at 5k, 88 to 93 at 10k: its rows' `mc_states` over 10 episodes); its
+# metadata names the rule of its later evaluations. The code, line for line:
 
 # %%
 for piece in [discounted_returns, counted_states, overestimation_from, overestimation]:
@@ -883,20 +939,23 @@ assert not math.isclose(measured.q_estimate - measured.mc_return, c, abs_tol=0.1
 # as above), and every single-critic seed's bias above zero, averaged over its last five evaluations (80k to 100k;
 # one evaluation's sign is too noisy to carry it: a seed's bias can swing by tens between two evaluations). That a
 # bias costs return needs more: every single-critic seed's return at 100k below every twin's. The cell compares the
-# two arms' returns too (the same code, run for run, as in the ablation table above).
+# two arms' returns too (the same code, run for run, as in the ablation table above). The Beta policy's runs (its
+# own section, below) measure the bias of their twin critics the same way; their row is printed beside the two
+# arms, and is not part of the criterion.
 
 # %%
 OVERESTIMATION = {"two critics (min)": "ch06-twin-q", "one critic": "ch06-single-q"}
+MEASURED = {**OVERESTIMATION, "two critics, Beta policy": "ch06-sac-beta-100k"}  # the Beta's row: beside, not tested
 RULES = {"not within the tail horizon of a truncation": "the earlier rule (every state of a terminated episode)",
          "before the time limit, in every episode": "today's rule (t <= T - H in every episode)"}
-for name in OVERESTIMATION.values():
+for name in MEASURED.values():
     print(experiment_state(plan, name).note())
     for env_id, run_ in plan.results(name).items():
         described = [meta.get("diagnostics", {}).get("measure_overestimation", "") for meta in run_["meta"]]
         rules = sorted({rule for text in described for phrase, rule in RULES.items() if phrase in text})
         print(f"  measured under {' and '.join(rules) or 'a rule its metadata does not name'}, seeds {run_['seeds']}")
-bias_rows = {label: plan.rows(name) for label, name in OVERESTIMATION.items()}
-print(f"\n{'Hopper-v5 at 100k':<20} {'seeds':>5} {'critic Q':>16} {'soft MC return':>16} {'plain MC return':>16} "
+bias_rows = {label: plan.rows(name) for label, name in MEASURED.items()}
+print(f"\n{'Hopper-v5 at 100k':<26} {'seeds':>5} {'critic Q':>16} {'soft MC return':>16} {'plain MC return':>16} "
       f"{'bias: IQM [95% CI]':>26}")
 bias_stats = {}
 for label, rows in bias_rows.items():
@@ -904,9 +963,9 @@ for label, rows in bias_rows.items():
                  for column in ("q_estimate", "soft_mc_return", "mc_return", "bias")}
     bias_stats[label] = by_column["bias"]
     if by_column["bias"] is None:
-        print(f"{label:<20} {'-':>5} {'not run yet':>16}")
+        print(f"{label:<26} {'-':>5} {'not run yet':>16}")
         continue
-    print(f"{label:<20} {by_column['bias'].n_seeds:>5} " + " ".join(f"{by_column[c].iqm:>16,.1f}" for c in
+    print(f"{label:<26} {by_column['bias'].n_seeds:>5} " + " ".join(f"{by_column[c].iqm:>16,.1f}" for c in
           ("q_estimate", "soft_mc_return", "mc_return")) + f" {iqm_cell(by_column['bias'], digits=1):>26}")
 print("\n" + rank_comparison("two critics (min)", bias_stats["two critics (min)"], "one critic",
                              bias_stats["one critic"]).replace("ended above", "had a bias above"))
@@ -1014,21 +1073,24 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# Until those runs are committed, chapter 5's exported Hopper-v5 actors at 100k steps (seeds 0 and 2; seed 1's was not
-# exported) give a first look: `softac.train.evaluate` and `softac.diagnostics.evaluate_stochastic` from the same
-# initial states. Two actors are two seeds, and the look claims nothing.
+# Chapter 5's exported Hopper-v5 actors give a look at a later stage of training than the runs above: they were
+# trained to 300k steps (each actor's metadata says so, printed below), three seeds, and the cell evaluates each with
+# `softac.train.evaluate` and `softac.diagnostics.evaluate_stochastic` from the same initial states. Three actors at
+# one stage are three seeds, and the look claims nothing beyond them.
 
 # %%
 look_episodes = 2 if QUICK else 10
 actors = sorted((plan.results_root / "mujoco").glob("Hopper-v5_seed*_actor.pt"))
 hopper = make_env("Hopper-v5")
 for path in actors:
+    trained_for = json.loads(path.with_name(path.name.replace("_actor.pt", ".json")).read_text())["steps_done"]
     actor = SAC.load_actor(path)
     deterministic_returns = evaluate(actor, hopper, look_episodes, seed=123)
     sampled_returns = evaluate_stochastic(actor, hopper, look_episodes, seed=123, noise_seed=7)
-    print(f"{path.name}: {look_episodes} episodes from the same initial states: deterministic "
+    print(f"{path.name} ({trained_for:,} steps): {look_episodes} episodes from the same initial states: deterministic "
           f"{deterministic_returns.mean():,.0f} (worst {deterministic_returns.min():,.0f}), sampled actions "
-          f"{sampled_returns.mean():,.0f} (worst {sampled_returns.min():,.0f})")
+          f"{sampled_returns.mean():,.0f} (worst {sampled_returns.min():,.0f}); deterministic minus sampled "
+          f"{deterministic_returns.mean() - sampled_returns.mean():+,.0f}")
 if not actors:
     print("no exported Hopper-v5 actor is committed: nothing to look at")
 
@@ -1052,9 +1114,10 @@ if not actors:
 # $$ \mathcal H[y] = \sum_i \Big[\log B(\alpha_i, \beta_i) - (\alpha_i - 1)\psi(\alpha_i) - (\beta_i - 1)\psi(\beta_i) + (\alpha_i + \beta_i - 2)\psi(\alpha_i + \beta_i) + \log 2\Big], \tag{beta-entropy} $$
 #
 # with $B$ the Beta function and $\psi$ the digamma function. Sampling is reparameterised: `torch.distributions.Beta`'s
-# `rsample` differentiates the sample with respect to the concentrations implicitly (through its sampler's CDF), so the
-# actor's gradient flows through the action as eq. (reparameterisation) does for the Gaussian. The deterministic
-# action is the mean, $x = \alpha / (\alpha + \beta)$. Everything else is SAC's: its `update` is inherited as it is,
+# `rsample` differentiates the sample with respect to the concentrations implicitly, by the derivative of its CDF
+# $F$ at the sample, $\partial x / \partial \alpha = -(\partial F / \partial \alpha) / p(x)$, which torch evaluates by a
+# numerical approximation (Jankowiak & Obermeyer 2018; Figurnov et al. 2018), so the actor's gradient flows through
+# the action as eq. (reparameterisation) does for the Gaussian. The deterministic action is the mean, $x = \alpha / (\alpha + \beta)$. Everything else is SAC's: its `update` is inherited as it is,
 # and the losses call the Beta's `policy`. The target entropy stays $-\dim\mathcal A$, in the same units: both
 # $\log\pi$ are densities of the same $y$ on $[-1, 1]^{\dim\mathcal A}$, so an entropy there is a property of the
 # action's distribution, not of the family that produced it. No distribution on the box has more than
@@ -1197,14 +1260,15 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# So the Beta does not keep actions away from the bounds; at a given mean and entropy it reaches closer to them than
-# the tanh-Gaussian does. What it cannot do is put its mass at both ends at once. Whether either matters on a robot is
-# what the runs measure. The learning test (`tests/test_beta.py`) trains it on Pendulum-v1 for one seed for 8,000
-# steps with 64x64 networks, a learning rate of $10^{-3}$ and 1,000 random steps (TD3's learning-test settings), and
+# So the Beta does not keep actions away from the bounds; at the mean and entropy tested (0.8 and $-1$ nats) it
+# reaches closer to them than the tanh-Gaussian does. What it cannot do is put its mass at both ends at once.
+# Whether either matters on a robot is what the runs measure. The learning test (`tests/test_beta.py`) trains it on
+# Pendulum-v1 for one seed for 8,000 steps with 64x64 networks, a learning rate of $10^{-3}$ and 1,000 random steps
+# (TD3's learning-test settings), and
 # requires more than the baselines' tests do: a best evaluation of at least -200 (theirs: -250) and a mean of the
 # last three of at least -350 (theirs: the last two), from a first evaluation below -1000. So the Beta policy can learn with
-# SAC's update; whether it learns as well as the tanh-Gaussian is not measured here (the test's docstring records one
-# comparison on Pendulum, made when it was written and not rerun by this chapter).
+# SAC's update; whether it learns as well as the tanh-Gaussian is not measured by the test (its docstring records one
+# comparison on Pendulum, made when it was written and not rerun by this chapter), but by the experiment below.
 #
 # **The experiment** (`ch06-sac-beta-100k`): three seeds on Hopper-v5 at 100k steps, beside chapter 5's tanh-Gaussian
 # SAC and the three `ch06-twin-q` seeds (the same SAC, by today's code). **What would count as evidence:** every Beta
@@ -1222,6 +1286,18 @@ family_stats = method_statistics(family, "Hopper-v5")
 print("Hopper-v5, SAC, Beta policy against SAC, tanh-Gaussian (ch06-twin-q): "
       + rank_comparison("SAC, tanh-Gaussian (ch06-twin-q)", family_stats["SAC, tanh-Gaussian (ch06-twin-q)"],
                         "SAC, Beta policy", family_stats["SAC, Beta policy"]))
+beta_stats, gaussian_sets = family_stats["SAC, Beta policy"], [family_stats[k] for k in family if "tanh" in k]
+if beta_stats is None or beta_stats.n_seeds < 3:
+    print(f"the criterion (every Beta seed above, or below, every seed of both tanh-Gaussian sets) waits for the "
+          f"Beta's three seeds ({0 if beta_stats is None else beta_stats.n_seeds} committed at 100k)")
+else:
+    above = all(beta_stats.worst > g.best for g in gaussian_sets)
+    below = all(beta_stats.best < g.worst for g in gaussian_sets)
+    print("the criterion, every Beta seed above (or below) every seed of both tanh-Gaussian sets: "
+          + ("met, the Beta above" if above else "met, the Beta below" if below else
+             f"not met (Beta {', '.join(f'{r:,.0f}' for r in beta_stats.returns)}; tanh-Gaussian "
+             f"{' and '.join(', '.join(f'{r:,.0f}' for r in g.returns) for g in gaussian_sets)}): the three seeds do "
+             f"not tell the two families apart on Hopper-v5 at 100k"))
 plot_robots(family, ["Hopper-v5"], "The policy family on Hopper-v5, 100k steps", xmax=100_000);
 
 # %% [markdown]
@@ -1271,13 +1347,15 @@ if len(spreads) == 2 and not any(s.missing for s in spreads.values()):
     holds = spreads["SAC"].gap < spreads["TD3"].gap and separated["TD3"] and not separated["SAC"]
     print(f"SAC's spread {spreads['SAC'].gap:,.0f} against TD3's {spreads['TD3'].gap:,.0f}; TD3's extreme settings "
           f"{'' if separated['TD3'] else 'not '}separated, SAC's {'' if separated['SAC'] else 'not '}separated: the "
-          f"evidence for SAC's robustness {'holds' if holds else 'does not hold'} on Pendulum-v1 (the criterion fixed "
+          f"evidence for SAC's robustness {'holds' if holds else 'is not there'} on Pendulum-v1 (the criterion fixed "
           f"before the runs, on whether seeds separate, not on how far apart: the sizes follow)")
     for algo in ("SAC", "TD3"):  # how large the differences are in return, beside whether the seeds separate them
         seeds = [(lr, r) for lr in LEARNING_RATES for r in sweep_stats[f"{algo} lr {lr}"].returns]
         worst_lr, worst = min(seeds, key=lambda pair: pair[1])
-        print(f"  in return: {algo}'s settings' IQMs lie within {spreads[algo].gap:,.0f} of each other; its worst seed "
-              f"over all settings scored {worst:,.0f} (lr {worst_lr}), its best {max(r for _, r in seeds):,.0f}")
+        medians = [sweep_stats[f"{algo} lr {lr}"].median for lr in LEARNING_RATES]
+        print(f"  in return: {algo}'s settings' IQMs (with three seeds: their means) lie within "
+              f"{spreads[algo].gap:,.0f} of each other, their medians within {max(medians) - min(medians):,.0f}; its "
+              f"worst seed over all settings scored {worst:,.0f} (lr {worst_lr}), its best {max(r for _, r in seeds):,.0f}")
 else:
     print("SAC's and TD3's spreads are not compared until all six settings have committed results at 15k")
 
@@ -1314,13 +1392,47 @@ plt.show()
 #   the papers' defaults do on the robots is what the comparison's committed seeds say, and no more: the sentences
 #   under its table are generated from them, and where they say two learners' seeds overlap, nothing is ordered, even
 #   where the papers would lead one to expect an order.
-# * The comparison and the ablations say only what their committed seeds say, and the notes above list what has been
-#   run. An experiment marked "not run yet" supports nothing, in either direction: none of the papers' claims about
-#   which learner wins is repeated here until the plan's runs have been trained and committed.
-# * With three seeds a learner, the strongest evidence of a difference is complete separation of the seeds, and even
-#   that gives $p = 0.10$ in an exact two-sided rank test: three seeds can order two learners only tentatively, and
-#   cannot separate two whose seeds overlap. Every 95% interval in the tables is, with three seeds, the whole range of
-#   the seeds (chapter 5).
+# * **The comparison at 100k steps.** SAC is above DDPG on both robots: every SAC seed above every DDPG seed on
+#   HalfCheetah-v5 and on Hopper-v5, at the final evaluation and on the late means, which is the criterion fixed
+#   before the runs, with exact $p = 0.005$ for the two robots together (0.02 even counted over the four learners
+#   compared with SAC). No other learner is ordered against SAC on both robots. SAC is above TD3 on Hopper-v5 at the
+#   final evaluation only: on the late means their seeds overlap there, and on HalfCheetah-v5 they overlap
+#   throughout. SAC is above PPO on HalfCheetah-v5, while on Hopper-v5 PPO at 100k has the higher IQM, its seeds
+#   overlapping SAC's. PPO with ten times the steps (1M) still ends below every SAC seed at 100k on HalfCheetah-v5,
+#   and overlaps SAC on Hopper-v5. So these runs repeat the papers' picture against DDPG, and at this budget and
+#   with three seeds they do not settle it against TD3 or PPO.
+# * **PPO's 1M figures against the published record** (conditions differ, so this is a range check, not a
+#   comparison): the TD3 paper's PPO (its Table 1: the best average return over 10 trials within 1M steps, v1 robots)
+#   reached 1,795 on HalfCheetah and 2,165 on Hopper, where ours end at an IQM within a fifth of each (the check
+#   below prints them); the SB3 zoo's PPO, with hyperparameters tuned per robot (one run, v3), reached 5,819 and
+#   2,410. So our PPO with its paper's defaults lands where the paper-default PPO of others landed, and a tuned PPO
+#   does better on HalfCheetah. The book's references give no published figure at 100k steps for TD3 or DDPG.
+# * **The ablations.** None of them separates from SAC by the same code on the same seeds (`ch06-twin-q`) on
+#   Hopper-v5 at 100k: neither fixed temperature (0.2 or 0.05), one critic, the target entropy halved or doubled,
+#   SAC v1, nor chapter 5's own SAC seeds; nor does the value network against the fixed temperature it shares. SAC's
+#   own seeds there spread over hundreds (410 to 838), so three seeds can resolve only an effect of that size or
+#   larger: what these pieces do to Hopper's return at 100k is smaller than that, or masked by it, and the
+#   measurements cannot say which piece "buys" return there.
+# * **The overestimation.** A single critic overestimates on a robot, and two remove it: every one-critic seed's bias
+#   at 100k lies above every twin seed's, and each one-critic seed's mean bias over 80k to 100k is above zero by more
+#   than 100, with its $Q$ about twice the soft return it estimates; the twin critics' bias is near zero and slightly
+#   below (its interval reaches just above zero). That bias did not cost return by 100k: the two arms' returns
+#   overlap. What the twin critics buy on Hopper is thus measured in the critic, not in the return.
+# * **Deterministic against stochastic evaluation.** For the tanh-Gaussian the differences are not of one sign, at
+#   100k and in the look at 300k: the seeds do not say which evaluation returns more. The Beta's pairs are printed in
+#   their section.
+# * **The learning-rate sweep** reads Pendulum-v1 near its ceiling: every setting of both learners has a median
+#   return within 20 of every other's. SAC's extreme settings are separated, by about 11 in return; TD3's spread of
+#   about 50 is one seed (about $-305$ at $10^{-4}$), and its medians lie within a few points of each other. The
+#   criterion fixed before the runs is not met, and the sweep supports neither side of the claim that SAC is less
+#   brittle than TD3: a task off the ceiling, or more seeds, would be needed to test it.
+# * Everything else says only what its committed seeds say, as the notes above list; the cell after this list checks
+#   each of its sentences against the committed results, so that a rerun that changed them would fail there.
+# * With three seeds a learner, the strongest evidence of a difference on one task is complete separation of the
+#   seeds, and even that gives $p = 0.10$ in an exact two-sided rank test: on one task, three seeds can order two
+#   learners only tentatively, and cannot separate two whose seeds overlap; a criterion fixed beforehand over two
+#   tasks can reach $p = 0.005$. Every 95% interval in the tables is, with three seeds, the whole range of the seeds
+#   (chapter 5), and the IQM of three seeds is their mean (a quarter trimmed at each end, rounded down, is none).
 # * The comparison runs every off-policy learner with SAC's 5,000 random warm-up steps, and otherwise its own paper's
 #   settings: a difference measured here is a difference between learning rules under one warm-up, on Gymnasium's v5
 #   robots, and not a rerun of each paper's own experiment. SAC v1 against SAC v2 changes two things; only its
@@ -1330,13 +1442,65 @@ plt.show()
 #   amount measured as wrong by that amount; the Beta's density and entropy against SciPy), their experiments by the
 #   committed seeds only, with the state of each printed above it. What the hand cases support beyond that is about
 #   the families, not about learning: at a given mean action both can spread about as far (within 0.1 nats), the
-#   Beta reaches closer to a bound at the same entropy, and only the tanh-Gaussian can pile its mass at both bounds.
-#   The overestimation is measured along the stochastic policy's episodes and pooled over states (a long episode
-#   weighs more); at $\gamma = 0.99$ any Hopper episode contributes at most its first 542
-#   states; and the bias holds the critic's lag behind a changing policy as well as its overestimation. The sweep is
+#   Beta reaches closer to a bound at the one mean and entropy tested, and only the tanh-Gaussian can pile its mass
+#   at both bounds. The overestimation is measured along the stochastic policy's episodes and pooled over states (a
+#   long episode weighs more); at $\gamma = 0.99$ any Hopper episode contributes at most its first 542 states; and the bias holds the critic's lag behind a changing policy as well as its overestimation. The sweep is
 #   on Pendulum-v1 only: a small spread there says nothing about a robot, and a spread of three noisy IQMs is above
 #   zero even where the learning rate does nothing.
-#
+
+# %%
+def ordered(a, b) -> bool:
+    """Every seed of one set above every seed of the other."""
+    return a.worst > b.best or b.worst > a.best
+
+
+complete = {name: experiment_state(plan, name).complete for name in ["ch05-robots-100k", *CH06]}
+if all(done for name, done in complete.items() if name != "ch06-sac-beta-100k"):
+    # the comparison
+    assert both_robots["DDPG"]["at the end"][0] == both_robots["DDPG"]["late means"][0] == 1
+    assert math.isclose(both_robots["DDPG"]["at the end"][1], 0.005)
+    assert all(both_robots[label]["at the end"] is None for label in ("TD3", "PPO", "PPO at 1M"))
+    cheetah, hopper_ = (method_statistics(comparison, env_id) for env_id in ROBOTS)
+    assert not ordered(cheetah["SAC"], cheetah["TD3"]) and hopper_["SAC"].worst > hopper_["TD3"].best
+    late_sac, late_td3 = both_robots["TD3"]["late"][1]  # Hopper's late means overlap
+    assert late_sac.min() < late_td3.max() and late_td3.min() < late_sac.max()
+    assert cheetah["SAC"].worst > cheetah["PPO"].best and hopper_["PPO"].iqm > hopper_["SAC"].iqm
+    assert not ordered(hopper_["SAC"], hopper_["PPO"])
+    assert cheetah["SAC"].worst > cheetah["PPO at 1M"].best and not ordered(hopper_["SAC"], hopper_["PPO at 1M"])
+    published_ppo = {"HalfCheetah-v5": (1_795, 5_819), "Hopper-v5": (2_165, 2_410)}  # TD3 paper, SB3 zoo (1M)
+    for env_id, stats_ in zip(ROBOTS, (cheetah, hopper_)):
+        ours = stats_["PPO at 1M"].iqm
+        print(f"PPO at 1M on {env_id}: IQM {ours:,.0f}; the TD3 paper's PPO {published_ppo[env_id][0]:,}, the SB3 "
+              f"zoo's tuned PPO {published_ppo[env_id][1]:,}")
+        assert abs(ours - published_ppo[env_id][0]) < 0.2 * published_ppo[env_id][0]  # "within a fifth"
+    # the ablations
+    ablation_stats = method_statistics(ablations, "Hopper-v5")
+    reference_sac = ablation_stats["SAC (ch06-twin-q)"]
+    assert not any(ordered(reference_sac, stats_) for stats_ in ablation_stats.values())
+    assert not ordered(ablation_stats["fixed alpha 0.2"], ablation_stats["SAC v1 (V, alpha 0.2)"])
+    assert reference_sac.best - reference_sac.worst > 300  # "over hundreds"
+    # the overestimation
+    one, two = bias_stats["one critic"], bias_stats["two critics (min)"]
+    assert one.worst > two.best and two.iqm < 0 < two.iqm_interval[1] < 5
+    one_rows = column_by_seed(bias_rows["one critic"], "bias", "Hopper-v5")
+    late_window = (one_rows["steps"] >= LATE[0]) & (one_rows["steps"] <= LATE[1])
+    assert late_window.sum() == 5 and (one_rows["values"][:, late_window].mean(axis=1) > 100).all()
+    q_one, soft_one = (column_statistics(bias_rows["one critic"], c, "Hopper-v5", 100_000).iqm
+                       for c in ("q_estimate", "soft_mc_return"))
+    assert 1.7 < q_one / soft_one < 2.5  # "about twice"
+    assert not ordered(returns_stats["one critic"], returns_stats["two critics (min)"])
+    # the two evaluations of the tanh-Gaussian at 100k
+    assert len({np.sign(d - s_) for d, s_ in paired_evaluations("ch06-twin-q", "Hopper-v5", 100_000).values()}) == 2
+    # the sweep
+    medians = [sweep_stats[label].median for label in sweep]
+    assert max(medians) - min(medians) < 20 and not holds and separated["SAC"] and not separated["TD3"]
+    td3_medians = [sweep_stats[f"TD3 lr {lr}"].median for lr in LEARNING_RATES]
+    assert max(td3_medians) - min(td3_medians) < 5 and min(sweep_stats["TD3 lr 1e-4"].returns) < -300
+    print("every sentence of the list above holds on the committed results")
+else:
+    print("not every experiment of this chapter is complete: the list above is not checked")
+
+# %% [markdown]
 # ## Exercises
 #
 # `exercises/ch06_baselines.py` has four functions to write; grade them with

@@ -227,6 +227,33 @@ def rank_test_p(a, b) -> float:
                                   n_resamples=np.inf, alternative="greater").pvalue)
 
 
+def separation_everywhere(pairs) -> tuple[int, float] | None:
+    """Whether one learner's seeds lie above (+1) or below (-1) every seed of another on every task at once, and the
+    exact probability of that under the null: on each task the two sets' seeds are one distribution, so every split
+    of the pooled seeds into sets of their sizes is equally likely, independently across tasks. ``pairs``: per task,
+    (seeds of A, seeds of B). Complete separation in a given direction on a task has probability 1 / C(n + m, n);
+    in one common direction on every task, p = 2 prod_k 1 / C(n_k + m_k, n_k) (two-sided): 0.10 on one task with
+    three seeds against three, 0.005 on two. None when some task's seeds overlap or tie, or the directions differ.
+    The criterion must be fixed before the runs, as chapter 6's is: chosen after seeing them, p means nothing."""
+    from math import comb
+
+    directions, p_one_way = set(), 1.0
+    for a, b in pairs:
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        if a.size == 0 or b.size == 0:
+            raise ValueError("each task needs seeds on both sides")
+        if a.min() > b.max():
+            directions.add(1)
+        elif b.min() > a.max():
+            directions.add(-1)
+        else:
+            return None
+        p_one_way /= comb(a.size + b.size, a.size)
+    if len(directions) != 1:
+        return None
+    return directions.pop(), 2 * p_one_way
+
+
 def _figure(x: float) -> str:
     """A seed statistic in a sentence: whole numbers from 100 up (returns), one decimal below (a success rate of
     0.2% is not 'IQM 0')."""
@@ -411,7 +438,7 @@ def method_table(methods: dict[str, tuple[dict, int]], env_ids) -> str:
                          f"{stats.worst:,.0f} to {stats.best:,.0f}")
     lines.append("")
     lines.append(f"IQM [95% CI]: interquartile mean over seeds and its {CONFIDENCE:.0%} percentile-bootstrap interval "
-                 f"({BOOTSTRAP_RESAMPLES:,} resamples of the seeds); with up to four seeds it is the whole range")
+                 f"({BOOTSTRAP_RESAMPLES:,} resamples of the seeds); with up to four seeds it is the whole range, and with fewer than four the IQM (which trims a quarter at each end, rounded down) is the plain mean")
     return "\n".join(lines)
 
 
@@ -729,7 +756,7 @@ def biped_study_table(learners: dict[str, dict[int, TrainingOutcome]], published
               "(success-rate) over all of them, the random warm-up included); eval: the deterministic evaluation at "
               "the budget (10 episodes)",
               f"IQM over the complete seeds and its {CONFIDENCE:.0%} percentile-bootstrap interval "
-              f"({BOOTSTRAP_RESAMPLES:,} resamples); with up to four seeds the interval is the whole range",
+              f"({BOOTSTRAP_RESAMPLES:,} resamples); with up to four seeds the interval is the whole range, and with fewer than four the IQM is the plain mean",
               PAPER_BIPED_CONDITIONS]
     return "\n".join(lines)
 
@@ -765,7 +792,7 @@ def variant_table(variants: dict[str, tuple[dict, str, int]]) -> str:
             lines.append(f"{head} {stats.n_seeds:>5} {stats.median:>8,.0f} {_iqm_cell(stats):<24} "
                          f"{stats.worst:,.0f} to {stats.best:,.0f}")
     lines += ["", f"IQM [95% CI]: interquartile mean over seeds and its {CONFIDENCE:.0%} percentile-bootstrap interval "
-              f"({BOOTSTRAP_RESAMPLES:,} resamples of the seeds); with up to four seeds it is the whole range"]
+              f"({BOOTSTRAP_RESAMPLES:,} resamples of the seeds); with up to four seeds it is the whole range, and with fewer than four the IQM (which trims a quarter at each end, rounded down) is the plain mean"]
     return "\n".join(lines)
 
 

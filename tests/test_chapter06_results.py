@@ -132,7 +132,7 @@ def test_the_sweeps_verdict_needs_more_than_a_smaller_spread(monkeypatch, result
                      random_steps=5000), [-1200.0] * 14 + [final], 1000)
     text = run_chapter(CHAPTER, monkeypatch, results_root)
     assert "SAC's spread 355 against TD3's 1,200; TD3's extreme settings separated, SAC's separated: the evidence " \
-           "for SAC's robustness does not hold on Pendulum-v1" in text
+           "for SAC's robustness is not there on Pendulum-v1" in text
     for seed, final in enumerate([-150.0, -400.0, -140.0]):  # SAC at 1e-4 now overlaps its other settings
         _publish(results_root, "ch06_sweep_sac_lr1e-4", "Pendulum-v1", seed, "sac", SACConfig(lr=1e-4),
                  [-1200.0] * 14 + [final], 1000)

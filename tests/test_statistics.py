@@ -385,6 +385,27 @@ def test_the_rank_test_is_scipys_exact_mann_whitney_without_ties_and_stays_exact
     assert mannwhitneyu([0.0, 0.0, 3.0], [0.0, 0.0, 0.0], method="exact").pvalue < 0.75  # what SciPy's exact gives
 
 
+def test_separation_on_every_task_has_the_exact_null_probability_of_its_permutations():
+    from softac.results import separation_everywhere
+
+    above, below = ([4.0, 5.0, 6.0], [1.0, 2.0, 3.0]), ([1.0, 2.0, 3.0], [4.0, 5.0, 6.0])
+    assert separation_everywhere([above]) == (1, pytest.approx(0.1))  # one task: the rank test's 0.10
+    assert separation_everywhere([above, above]) == (1, pytest.approx(0.005))  # 2 (1/20)^2
+    assert separation_everywhere([below, below]) == (-1, pytest.approx(0.005))
+    assert separation_everywhere([above, below]) is None  # opposite directions order nothing
+    assert separation_everywhere([above, ([1.0, 5.0, 6.0], [2.0, 3.0, 4.0])]) is None  # one task overlaps
+    assert separation_everywhere([above, ([3.0, 5.0, 6.0], [1.0, 2.0, 3.0])]) is None  # a tie at the edge
+    assert separation_everywhere([([4.0, 5.0], [1.0, 2.0, 3.0])]) == (1, pytest.approx(2 / 10))  # C(5, 2) = 10
+    # the null, simulated: both learners' seeds from one distribution on each of two tasks (two-sided); a product
+    # of the tasks' two-sided p-values (0.01) or one pooled test over six seeds a side (2 / C(12, 6) = 0.002) fail
+    rng = np.random.default_rng(0)
+    draws = rng.normal(size=(200_000, 2, 6))
+    a, b = draws[..., :3], draws[..., 3:]
+    direction = np.where(a.min(-1) > b.max(-1), 1, np.where(b.min(-1) > a.max(-1), -1, 0))
+    frequency = np.mean((direction[:, 0] != 0) & (direction[:, 0] == direction[:, 1]))
+    assert abs(frequency - 0.005) < 4 * np.sqrt(0.005 * 0.995 / len(draws))
+
+
 # ---- what a rerun costs: priced by the finished runs of the same algorithm, robot and configuration
 PLAN_COST = """
 [[experiment]]
