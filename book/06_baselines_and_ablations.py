@@ -50,6 +50,7 @@ import inspect
 import json
 import math
 from dataclasses import fields, replace
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -59,6 +60,7 @@ from scipy import optimize
 from scipy.stats import beta as beta_dist
 from scipy.stats import mannwhitneyu, norm
 
+import softac
 from softac import quick_mode
 from softac.baselines import (AGENTS, DDPG, SACv1, TD3, DDPGConfig, OrnsteinUhlenbeckNoise, SACv1Config, TD3Config,
                               agent_class)
@@ -616,14 +618,18 @@ for name in ["ch05-robots-100k", *CH06]:
 # **What would count as evidence.** At 100k steps, every seed of one learner above every seed of another, on both
 # robots. On one robot that is weak: the exact two-sided Mann-Whitney test over three seeds each cannot give less than
 # $p = 2/\binom{6}{3} = 0.10$ (computed below), so no ordering by one robot's three seeds each is significant at 5%,
-# and overlapping seeds order nothing. On both robots at once it is stronger: if on each robot the two learners'
-# seeds came from one distribution (every split of the six pooled seeds equally likely, the robots independent),
-# complete separation in one common direction on both would have probability $2 \cdot (1/20)^2 = 0.005$
-# (`softac.results.separation_everywhere`; four learners are compared with SAC, so even counted four times over it
-# stays at 0.02). That p is only as good as the criterion's being fixed before the runs, as this one was. One more
-# check guards against a verdict that one evaluation makes: the same criterion on each seed's mean over the
-# evaluations of the last fifth of its steps (80k to 100k: five evaluations, PPO's three), since a seed's return at
-# a single evaluation swings by hundreds on Hopper. The sentences after the table say, for each pair, which holds.
+# and overlapping seeds order nothing. On both robots at once it is stronger against one hypothesis: if on each robot
+# the two learners' seeds came from one distribution (every split of the six pooled seeds equally likely, the robots
+# independent), complete separation in one common direction on both would have probability $2 \cdot (1/20)^2 =
+# 0.005$ (`softac.results.separation_everywhere`; four comparisons with SAC are made, so even counted four times over
+# it stays at 0.02). Rejecting that says the two learners differ somewhere; that one is above the other on *each*
+# robot still rests on each robot's own 0.10. The p is only as good as the criterion's being fixed before the runs,
+# as this one was, and it takes the seeds as exchangeable (the learners' runs share seed numbers, so they may share
+# evaluation episodes' initial states: a mild pairing the test ignores). One more check was added after the runs,
+# in the chapter's review, because a seed's return at a single evaluation swings by hundreds on Hopper: the same
+# criterion on each seed's mean over the evaluations of the last fifth of its steps (80k to 100k: five evaluations,
+# PPO's three). It can only withhold a verdict, never make one: a verdict needs both. The sentences after the table
+# say, for each pair, which holds.
 #
 # Where each experiment stands, read from the committed results (an experiment that has not run says so, with the
 # compute it needs):
@@ -1082,6 +1088,7 @@ plt.show()
 look_episodes = 2 if QUICK else 10
 actors = sorted((plan.results_root / "mujoco").glob("Hopper-v5_seed*_actor.pt"))
 hopper = make_env("Hopper-v5")
+look_differences = []  # deterministic minus sampled, per actor
 for path in actors:
     trained_for = json.loads(path.with_name(path.name.replace("_actor.pt", ".json")).read_text())["steps_done"]
     actor = SAC.load_actor(path)
@@ -1091,6 +1098,7 @@ for path in actors:
           f"{deterministic_returns.mean():,.0f} (worst {deterministic_returns.min():,.0f}), sampled actions "
           f"{sampled_returns.mean():,.0f} (worst {sampled_returns.min():,.0f}); deterministic minus sampled "
           f"{deterministic_returns.mean() - sampled_returns.mean():+,.0f}")
+    look_differences.append(deterministic_returns.mean() - sampled_returns.mean())
 if not actors:
     print("no exported Hopper-v5 actor is committed: nothing to look at")
 
@@ -1392,40 +1400,46 @@ plt.show()
 #   the papers' defaults do on the robots is what the comparison's committed seeds say, and no more: the sentences
 #   under its table are generated from them, and where they say two learners' seeds overlap, nothing is ordered, even
 #   where the papers would lead one to expect an order.
-# * **The comparison at 100k steps.** SAC is above DDPG on both robots: every SAC seed above every DDPG seed on
-#   HalfCheetah-v5 and on Hopper-v5, at the final evaluation and on the late means, which is the criterion fixed
-#   before the runs, with exact $p = 0.005$ for the two robots together (0.02 even counted over the four learners
-#   compared with SAC). No other learner is ordered against SAC on both robots. SAC is above TD3 on Hopper-v5 at the
-#   final evaluation only: on the late means their seeds overlap there, and on HalfCheetah-v5 they overlap
-#   throughout. SAC is above PPO on HalfCheetah-v5, while on Hopper-v5 PPO at 100k has the higher IQM, its seeds
-#   overlapping SAC's. PPO with ten times the steps (1M) still ends below every SAC seed at 100k on HalfCheetah-v5,
-#   and overlaps SAC on Hopper-v5. So these runs repeat the papers' picture against DDPG, and at this budget and
-#   with three seeds they do not settle it against TD3 or PPO.
+# * **The comparison at 100k steps.** Every SAC seed ended above every DDPG seed on HalfCheetah-v5 and on Hopper-v5,
+#   at the final evaluation and on the late means: the criterion fixed before the runs. If the two learners were
+#   interchangeable on both robots, that would happen with probability 0.005 (0.02 counted over the four
+#   comparisons), so the seeds reject "no difference on either robot"; that SAC is above DDPG on each robot
+#   separately rests on each robot's $p = 0.10$. No other learner is ordered against SAC on both robots. Every SAC
+#   seed ended above every TD3 seed on Hopper-v5 at the final evaluation ($p = 0.10$), but not on the late means, and
+#   on HalfCheetah-v5 their seeds overlap at the final evaluation and on the late means. Every SAC seed ended above
+#   every PPO seed on HalfCheetah-v5 ($p = 0.10$), while on Hopper-v5 PPO at 100k has the higher IQM, its seeds
+#   overlapping SAC's. PPO with ten times the steps (1M) ends below every SAC seed at 100k on HalfCheetah-v5, and on
+#   Hopper-v5 the two readings part: at its final evaluation one PPO seed's 1,031 overlaps SAC's seeds, while on the
+#   late means (800k to 1M) every PPO seed lies above every SAC seed's late mean at 100k. So these runs repeat the
+#   papers' picture against DDPG, and at this budget and with three seeds they do not settle it against TD3 or PPO.
 # * **PPO's 1M figures against the published record** (conditions differ, so this is a range check, not a
-#   comparison): the TD3 paper's PPO (its Table 1: the best average return over 10 trials within 1M steps, v1 robots)
-#   reached 1,795 on HalfCheetah and 2,165 on Hopper, where ours end at an IQM within a fifth of each (the check
-#   below prints them); the SB3 zoo's PPO, with hyperparameters tuned per robot (one run, v3), reached 5,819 and
-#   2,410. So our PPO with its paper's defaults lands where the paper-default PPO of others landed, and a tuned PPO
-#   does better on HalfCheetah. The book's references give no published figure at 100k steps for TD3 or DDPG.
+#   comparison): the TD3 paper's PPO (its Table 1: the best average return over 10 trials within 1M steps, v1 robots;
+#   a maximum over training, which favours it) reached 1,795 on HalfCheetah and 2,165 on Hopper, where ours end at
+#   IQMs within a fifth of each (the check below prints them; on Hopper ours is 15% higher and its seeds span 1,031
+#   to 3,542, so "within a fifth" there is loose). The SB3 zoo's PPO (one run, v3, the zoo's own hyperparameters)
+#   reached 5,819 and 2,410: a PPO can do much better on HalfCheetah than ours does with its paper's defaults. The
+#   book's references give no published figure at 100k steps for TD3, DDPG or PPO.
 # * **The ablations.** None of them separates from SAC by the same code on the same seeds (`ch06-twin-q`) on
 #   Hopper-v5 at 100k: neither fixed temperature (0.2 or 0.05), one critic, the target entropy halved or doubled,
 #   SAC v1, nor chapter 5's own SAC seeds; nor does the value network against the fixed temperature it shares. SAC's
 #   own seeds there spread over hundreds (410 to 838), so three seeds can resolve only an effect of that size or
 #   larger: what these pieces do to Hopper's return at 100k is smaller than that, or masked by it, and the
 #   measurements cannot say which piece "buys" return there.
-# * **The overestimation.** A single critic overestimates on a robot, and two remove it: every one-critic seed's bias
-#   at 100k lies above every twin seed's, and each one-critic seed's mean bias over 80k to 100k is above zero by more
-#   than 100, with its $Q$ about twice the soft return it estimates; the twin critics' bias is near zero and slightly
-#   below (its interval reaches just above zero). That bias did not cost return by 100k: the two arms' returns
-#   overlap. What the twin critics buy on Hopper is thus measured in the critic, not in the return.
+# * **The overestimation.** On Hopper-v5 at 100k, every one-critic seed's bias lies above every twin seed's ($p =
+#   0.10$, the most three seeds a side can give), and each one-critic seed's mean bias over 80k to 100k is above zero
+#   by more than 100, its $Q$ about twice the soft return it estimates; the twin critics' bias is $-17$
+#   $[-31, 0.7]$, about a tenth of their $Q$ and slightly below zero. These seeds do not show that the bias cost
+#   return by 100k: the two arms' returns overlap ($p = 0.70$). What the twin critics buy on Hopper is measured here
+#   in the critic, not in the return.
 # * **Deterministic against stochastic evaluation.** For the tanh-Gaussian the differences are not of one sign, at
 #   100k and in the look at 300k: the seeds do not say which evaluation returns more. The Beta's pairs are printed in
 #   their section.
-# * **The learning-rate sweep** reads Pendulum-v1 near its ceiling: every setting of both learners has a median
-#   return within 20 of every other's. SAC's extreme settings are separated, by about 11 in return; TD3's spread of
-#   about 50 is one seed (about $-305$ at $10^{-4}$), and its medians lie within a few points of each other. The
-#   criterion fixed before the runs is not met, and the sweep supports neither side of the claim that SAC is less
-#   brittle than TD3: a task off the ceiling, or more seeds, would be needed to test it.
+# * **The learning-rate sweep** ends where chapter 4's SAC runs on Pendulum-v1 end (above $-170$ at 15k), for every
+#   setting of both learners but one TD3 seed: every setting's median lies within 20 of every other's. SAC's extreme
+#   settings are separated, with IQMs about 11 apart and their closest seeds about 2 apart; TD3's spread of about 50
+#   is one seed (about $-305$ at $10^{-4}$; its other two lie within a dozen points of the other settings' seeds), and
+#   its medians lie within a few points of each other. The criterion fixed before the runs is not met, and the sweep supports neither side of
+#   the claim that SAC is less brittle than TD3: a harder task, or more seeds, would be needed to test it.
 # * Everything else says only what its committed seeds say, as the notes above list; the cell after this list checks
 #   each of its sentences against the committed results, so that a rerun that changed them would fail there.
 # * With three seeds a learner, the strongest evidence of a difference on one task is complete separation of the
@@ -1450,54 +1464,71 @@ plt.show()
 
 # %%
 def ordered(a, b) -> bool:
-    """Every seed of one set above every seed of the other."""
-    return a.worst > b.best or b.worst > a.best
+    """Every seed of one set above every seed of the other (SeedStatistics or arrays)."""
+    a_lo, a_hi, b_lo, b_hi = (getattr(x, k) if hasattr(x, k) else f(x) for x in (a, b)
+                              for k, f in (("worst", np.min), ("best", np.max)))
+    return a_lo > b_hi or b_lo > a_hi
 
 
+ROOT_RESULTS = Path(softac.__file__).resolve().parents[1] / "book" / "results"  # the book's own
 complete = {name: experiment_state(plan, name).complete for name in ["ch05-robots-100k", *CH06]}
 if all(done for name, done in complete.items() if name != "ch06-sac-beta-100k"):
-    # the comparison
+    # the comparison: DDPG on both robots at both readings; no other learner ordered on both
     assert both_robots["DDPG"]["at the end"][0] == both_robots["DDPG"]["late means"][0] == 1
-    assert math.isclose(both_robots["DDPG"]["at the end"][1], 0.005)
-    assert all(both_robots[label]["at the end"] is None for label in ("TD3", "PPO", "PPO at 1M"))
+    assert math.isclose(both_robots["DDPG"]["at the end"][1], 0.005) and 4 * 0.005 == 0.02
+    assert all(both_robots[label][when] is None for label in ("TD3", "PPO", "PPO at 1M")
+               for when in ("at the end", "late means"))
     cheetah, hopper_ = (method_statistics(comparison, env_id) for env_id in ROBOTS)
-    assert not ordered(cheetah["SAC"], cheetah["TD3"]) and hopper_["SAC"].worst > hopper_["TD3"].best
-    late_sac, late_td3 = both_robots["TD3"]["late"][1]  # Hopper's late means overlap
-    assert late_sac.min() < late_td3.max() and late_td3.min() < late_sac.max()
+    late = {label: dict(zip(ROBOTS, both_robots[label]["late"])) for label in both_robots}
+    assert not ordered(cheetah["SAC"], cheetah["TD3"]) and not ordered(*late["TD3"]["HalfCheetah-v5"])
+    assert hopper_["SAC"].worst > hopper_["TD3"].best and not ordered(*late["TD3"]["Hopper-v5"])
     assert cheetah["SAC"].worst > cheetah["PPO"].best and hopper_["PPO"].iqm > hopper_["SAC"].iqm
     assert not ordered(hopper_["SAC"], hopper_["PPO"])
     assert cheetah["SAC"].worst > cheetah["PPO at 1M"].best and not ordered(hopper_["SAC"], hopper_["PPO at 1M"])
+    sac_late, ppo_1m_late = late["PPO at 1M"]["Hopper-v5"]
+    assert ppo_1m_late.min() > sac_late.max() and round(hopper_["PPO at 1M"].worst) == 1_031
     published_ppo = {"HalfCheetah-v5": (1_795, 5_819), "Hopper-v5": (2_165, 2_410)}  # TD3 paper, SB3 zoo (1M)
     for env_id, stats_ in zip(ROBOTS, (cheetah, hopper_)):
         ours = stats_["PPO at 1M"].iqm
         print(f"PPO at 1M on {env_id}: IQM {ours:,.0f}; the TD3 paper's PPO {published_ppo[env_id][0]:,}, the SB3 "
-              f"zoo's tuned PPO {published_ppo[env_id][1]:,}")
+              f"zoo's PPO {published_ppo[env_id][1]:,}")
         assert abs(ours - published_ppo[env_id][0]) < 0.2 * published_ppo[env_id][0]  # "within a fifth"
+    assert 0.1 < hopper_["PPO at 1M"].iqm / 2_165 - 1 < 0.2  # "15% higher"
     # the ablations
     ablation_stats = method_statistics(ablations, "Hopper-v5")
     reference_sac = ablation_stats["SAC (ch06-twin-q)"]
     assert not any(ordered(reference_sac, stats_) for stats_ in ablation_stats.values())
     assert not ordered(ablation_stats["fixed alpha 0.2"], ablation_stats["SAC v1 (V, alpha 0.2)"])
-    assert reference_sac.best - reference_sac.worst > 300  # "over hundreds"
+    assert (round(reference_sac.worst), round(reference_sac.best)) == (410, 838)
     # the overestimation
     one, two = bias_stats["one critic"], bias_stats["two critics (min)"]
-    assert one.worst > two.best and two.iqm < 0 < two.iqm_interval[1] < 5
+    assert one.worst > two.best and round(two.iqm) == -17 and two.iqm < 0 < two.iqm_interval[1] < 1
     one_rows = column_by_seed(bias_rows["one critic"], "bias", "Hopper-v5")
     late_window = (one_rows["steps"] >= LATE[0]) & (one_rows["steps"] <= LATE[1])
     assert late_window.sum() == 5 and (one_rows["values"][:, late_window].mean(axis=1) > 100).all()
     q_one, soft_one = (column_statistics(bias_rows["one critic"], c, "Hopper-v5", 100_000).iqm
                        for c in ("q_estimate", "soft_mc_return"))
-    assert 1.7 < q_one / soft_one < 2.5  # "about twice"
+    q_two = column_statistics(bias_rows["two critics (min)"], "q_estimate", "Hopper-v5", 100_000).iqm
+    assert 1.7 < q_one / soft_one < 2.5 and 0.05 < -two.iqm / q_two < 0.15  # "about twice", "about a tenth"
     assert not ordered(returns_stats["one critic"], returns_stats["two critics (min)"])
-    # the two evaluations of the tanh-Gaussian at 100k
+    # the two evaluations of the tanh-Gaussian, at 100k and in the look at 300k
     assert len({np.sign(d - s_) for d, s_ in paired_evaluations("ch06-twin-q", "Hopper-v5", 100_000).values()}) == 2
+    assert QUICK or len(actors) < 2 or len({np.sign(d) for d in look_differences}) == 2  # full mode's 10 episodes
     # the sweep
     medians = [sweep_stats[label].median for label in sweep]
     assert max(medians) - min(medians) < 20 and not holds and separated["SAC"] and not separated["TD3"]
+    assert all(min(sweep_stats[label].returns) > -170 for label in sweep if label != "TD3 lr 1e-4")
+    assert 8 < spreads["SAC"].gap < 14 and 40 < spreads["TD3"].gap < 65
+    sac_low, sac_high = sweep_stats[f"SAC lr {spreads['SAC'].lowest}"], sweep_stats[f"SAC lr {spreads['SAC'].highest}"]
+    assert 1.5 < sac_high.worst - sac_low.best < 3.5  # "about 2 apart"
+    td3_low = sorted(sweep_stats["TD3 lr 1e-4"].returns)
+    others = [r for label in sweep if label.startswith("TD3") and label != "TD3 lr 1e-4" for r in sweep_stats[label].returns]
+    assert td3_low[0] < -300 and all(min(others) - 12 < r < max(others) + 12 for r in td3_low[1:])
     td3_medians = [sweep_stats[f"TD3 lr {lr}"].median for lr in LEARNING_RATES]
-    assert max(td3_medians) - min(td3_medians) < 5 and min(sweep_stats["TD3 lr 1e-4"].returns) < -300
+    assert max(td3_medians) - min(td3_medians) < 5
     print("every sentence of the list above holds on the committed results")
-else:
+else:  # only simulated results (the chapter's tests) may be incomplete: the book's own are not
+    assert Path(plan.results_root).resolve() != ROOT_RESULTS, {name: done for name, done in complete.items() if not done}
     print("not every experiment of this chapter is complete: the list above is not checked")
 
 # %% [markdown]
