@@ -73,8 +73,8 @@ from softac.envs import make_env
 from softac.distributions import log_one_minus_tanh_sq
 from softac.plotting import plot_learning_curves
 from softac.results import (iqm_cell, column_by_seed, column_statistics, experiment_state, method_statistics,
-                            method_table, plot_method_curves, rank_comparison, separation_everywhere,
-                            setting_spread)
+                            method_table, plot_method_curves, rank_comparison, rank_test_p,
+                            separation_everywhere, setting_spread)
 from softac.runs import ALGORITHMS, load_plan
 from softac.sac import SAC, SACConfig, polyak_update
 from softac.train import evaluate, train
@@ -1432,8 +1432,12 @@ plt.show()
 #   return by 100k: the two arms' returns overlap ($p = 0.70$). What the twin critics buy on Hopper is measured here
 #   in the critic, not in the return.
 # * **Deterministic against stochastic evaluation.** For the tanh-Gaussian the differences are not of one sign, at
-#   100k and in the look at 300k: the seeds do not say which evaluation returns more. The Beta's pairs are printed in
-#   their section.
+#   100k and in the look at 300k, and for the Beta policy at 100k neither: the seeds do not say which evaluation
+#   returns more.
+# * **The policy family.** The Beta policy's three seeds end far apart (677 to 1,577) and overlap both tanh-Gaussian
+#   sets ($p = 0.70$ against each): the criterion is not met, and the seeds do not tell the two families apart on
+#   Hopper-v5 at 100k. Its twin critics' bias, $-27$ $[-38, -13]$, lies below zero on every seed's late mean and
+#   overlaps the tanh-Gaussian twin critics' interval: the family does not change what the two critics do.
 # * **The learning-rate sweep** ends where chapter 4's SAC runs on Pendulum-v1 end (above $-170$ at 15k), for every
 #   setting of both learners but one TD3 seed: every setting's median lies within 20 of every other's. SAC's extreme
 #   settings are separated, with IQMs about 11 apart and their closest seeds about 2 apart; TD3's spread of about 50
@@ -1514,6 +1518,20 @@ if all(done for name, done in complete.items() if name != "ch06-sac-beta-100k"):
     # the two evaluations of the tanh-Gaussian, at 100k and in the look at 300k
     assert len({np.sign(d - s_) for d, s_ in paired_evaluations("ch06-twin-q", "Hopper-v5", 100_000).values()}) == 2
     assert QUICK or len(actors) < 2 or len({np.sign(d) for d in look_differences}) == 2  # full mode's 10 episodes
+    # the policy family (once its three seeds are in)
+    if complete["ch06-sac-beta-100k"]:
+        beta_, tanh_sets = family_stats["SAC, Beta policy"], [family_stats[k] for k in family if "tanh" in k]
+        assert (round(beta_.worst), round(beta_.best)) == (677, 1_577)
+        assert not any(ordered(beta_, g) for g in tanh_sets)
+        assert all(math.isclose(rank_test_p(beta_.returns, g.returns), 0.7) for g in tanh_sets)
+        beta_bias = bias_stats["two critics, Beta policy"]
+        assert round(beta_bias.iqm) == -27 and beta_bias.iqm_interval[0] < two.iqm_interval[1]
+        assert beta_bias.iqm_interval[1] > two.iqm_interval[0]  # the two intervals overlap
+        beta_rows = column_by_seed(bias_rows["two critics, Beta policy"], "bias", "Hopper-v5")
+        beta_window = (beta_rows["steps"] >= LATE[0]) & (beta_rows["steps"] <= LATE[1])
+        assert beta_window.sum() == 5 and (beta_rows["values"][:, beta_window].mean(axis=1) < 0).all()
+        beta_pairs = paired_evaluations("ch06-sac-beta-100k", "Hopper-v5", 100_000)
+        assert len(beta_pairs) == 3 and len({np.sign(d - s_) for d, s_ in beta_pairs.values()}) == 2
     # the sweep
     medians = [sweep_stats[label].median for label in sweep]
     assert max(medians) - min(medians) < 20 and not holds and separated["SAC"] and not separated["TD3"]
