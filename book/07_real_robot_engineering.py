@@ -711,8 +711,11 @@ if smoothness:
 # The source's worry is the hardware; the learner's is whether smoother exploration explores worse. The run plan
 # trains SAC on Hopper-v5 with pink noise (`ch07-pink-noise`) and behind the 10 Hz filter
 # (`ch07-lowpass`, on `softac/Hopper-lowpass10hz-v0`), three seeds of 100k steps each, against white-noise SAC by the
-# same code on the same seeds (chapter 6's `ch06-twin-q`). The claim that could fail: each variant's return stays within the seed noise
-# of white-noise SAC, i.e. its IQM lies inside the white runs' worst-to-best range. The filtered runs are evaluated
+# same code on the same seeds (chapter 6's `ch06-twin-q`). The claim that could fail: each variant's return stays
+# within the seed noise of white-noise SAC, i.e. its IQM lies inside the white runs' worst-to-best range. An IQM
+# *above* that range breaks the claim in the direction that costs nothing: it would say that the smooth noise helps,
+# a claim of its own that the rank test over the seeds has to carry (and with three seeds a side it cannot go below
+# $p = 0.10$; where the seeds overlap, it carries nothing). The filtered runs are evaluated
 # behind the filter, on a robot that is harder to control, so their return answers a different question (can SAC
 # learn through the filter?) and not "is the filter free". The lines below are generated from the committed numbers.
 
