@@ -1468,10 +1468,9 @@ plt.show()
 
 # %%
 def ordered(a, b) -> bool:
-    """Every seed of one set above every seed of the other (SeedStatistics or arrays)."""
-    a_lo, a_hi, b_lo, b_hi = (getattr(x, k) if hasattr(x, k) else f(x) for x in (a, b)
-                              for k, f in (("worst", np.min), ("best", np.max)))
-    return a_lo > b_hi or b_lo > a_hi
+    """Every seed of one set above every seed of the other (SeedStatistics or arrays of seeds' values)."""
+    seeds = lambda x: x.returns if hasattr(x, "returns") else x  # noqa: E731
+    return separation_everywhere([(seeds(a), seeds(b))]) is not None
 
 
 ROOT_RESULTS = Path(softac.__file__).resolve().parents[1] / "book" / "results"  # the book's own
