@@ -4,15 +4,18 @@ weights-only file), the agent's own ``SAC.act(obs, deterministic=True)``, and St
 SACConfig().hidden = (256, 256)).
 
     OMP_NUM_THREADS=1 python benchmarks/latency.py [--env Hopper-v5] [--rounds 20] [--calls 500] [--warmup 1000]
+                                                   [--json book/results/latency.json]
 
 Each call is timed alone (perf_counter_ns around one call, one observation from a fixed set of states visited by a
 random policy). The three run in rounds, ``calls`` calls each per round, in a rotating order, so that a change in
 the machine's load hits all alike. Prints p50, p99 and max per policy over rounds x calls calls (default 10,000),
 after ``warmup`` untimed calls each. The weights are untrained: the forward pass costs the same for any weights.
 Also checks that the three give the same action (SB3's actor copied from ours, so its predict must agree too).
+``--json`` writes the figures with the machine and date, for chapter 7 to print (measure on an idle machine).
 """
 import argparse
 import itertools
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -21,6 +24,7 @@ import numpy as np
 import torch
 
 from softac.envs import make_env
+from softac.runs import _cpu_name
 from softac.robot.deploy import NumpyPolicy, export_policy
 from softac.sac import SAC, SACConfig
 
@@ -63,6 +67,7 @@ def main():
     parser.add_argument("--rounds", type=int, default=20)
     parser.add_argument("--calls", type=int, default=500, help="timed calls per policy per round")
     parser.add_argument("--warmup", type=int, default=1000, help="untimed calls per policy first")
+    parser.add_argument("--json", type=Path, help="also write the figures to this file")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
@@ -105,9 +110,18 @@ def main():
           f"{'-'.join(map(str, agent.config.hidden))}-{agent.act_dim}, {n:,} calls each in {args.rounds} interleaved "
           f"rounds, {torch.get_num_threads()} torch thread(s)")
     print(f"{'policy':<34}{'p50 us':>10}{'p99 us':>10}{'max us':>10}")
+    figures = {}
     for name, record in times.items():
         us = np.array(record) / 1e3
-        print(f"{name:<34}{np.percentile(us, 50):>10.1f}{np.percentile(us, 99):>10.1f}{us.max():>10.1f}")
+        figures[name] = {"p50_us": round(float(np.percentile(us, 50)), 1),
+                         "p99_us": round(float(np.percentile(us, 99)), 1), "max_us": round(float(us.max()), 1)}
+        print(f"{name:<34}{figures[name]['p50_us']:>10.1f}{figures[name]['p99_us']:>10.1f}{figures[name]['max_us']:>10.1f}")
+    if args.json:
+        args.json.write_text(json.dumps({
+            "env": args.env, "actor": [agent.obs_dim, *agent.config.hidden, agent.act_dim], "calls": n,
+            "rounds": args.rounds, "threads": torch.get_num_threads(), "cpu": _cpu_name(),
+            "date": time.strftime("%Y-%m-%d"), "torch": torch.__version__, "latency": figures}, indent=2) + "\n")
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":

@@ -64,6 +64,7 @@
 
 # %%
 import inspect
+import json
 import math
 import os
 import subprocess
@@ -89,8 +90,9 @@ from softac.buffer import ReplayBuffer
 from softac.distributions import squashed_sample
 from softac.envs import make_env
 from softac.plotting import plot_learning_curves
-from softac.results import (against_reference, experiment_state, exported_actors, history_verdict, iqm_cell,
-                            rank_comparison, rank_test_p, statistics_at, variant_table)
+from softac.results import (SeedStatistics, against_reference, experiment_state, exported_actors, history_verdict,
+                            iqm_cell, rank_comparison, rank_test_p, seed_statistics, separation_everywhere,
+                            statistics_at, variant_table)
 from softac.robot import deploy, metrics, noise, perturb, relabel, wrappers
 from softac.robot.async_sampling import AsyncSACConfig, AsyncTrainer, SimulatedControlPeriod, allowed_updates
 from softac.runs import load_plan
@@ -184,8 +186,9 @@ assert 0 <= run["policy_lag_max"] <= LEAD
 #
 # `SimulatedControlPeriod` makes each `step` return 20 ms after it was called, as a robot carries out an action for a
 # control period before the next observation arrives (a step whose computation takes longer returns late, counted as
-# an overrun). The synchronous Trainer behind it does one update per step and spends the rest of each period
-# waiting; the asynchronous learner with no cap (`update_ratio=None`) updates for as long as the robot moves.
+# an overrun). The synchronous Trainer behind it waits out the whole period inside `step` and only then does its one
+# update, so each of its steps takes the period plus an update, and nothing is learned while the robot moves; the
+# asynchronous learner with no cap (`update_ratio=None`) updates for as long as the robot moves.
 #
 # **Claim:** at the same 20 ms period, the synchronous loop does exactly one update per environment step and the
 # asynchronous learner more than one, while the sampler keeps the clock: its steps take the period plus the time the
@@ -288,7 +291,10 @@ plt.show()
 # prediction to confirm: how far a policy moves in a few hundred updates, and whether acting with it a little late
 # matters, is what the runs measure. With three seeds against three the exact rank test's smallest p is 0.10 (two of the
 # $\binom{6}{3} = 20$ splits are as extreme as complete separation), so the reading below says which way the seeds point
-# and how strongly, generated from the committed numbers.
+# and how strongly, generated from the committed numbers. A second reading was added after the runs were seen, and
+# is labelled so: Pendulum's return has levelled off well before 15k steps, so a lag that slowed learning could leave
+# the final return untouched; each seed's mean return over all its evaluations (the area under its learning curve)
+# would show it. A second look chosen after the data can suggest but not confirm.
 
 # %%
 def with_seeds(results: dict, env_id: str, seeds) -> dict:
@@ -304,8 +310,9 @@ def with_seeds(results: dict, env_id: str, seeds) -> dict:
                      "meta": [run["meta"][i] for i in keep]}}
 
 
-def lag_reading(label: str, lagged, synchronous) -> str:
-    """What the final returns of the asynchronous seeds say against the synchronous seeds', whichever way they go."""
+def lag_reading(label: str, lagged, synchronous, what: str = "final return") -> str:
+    """What the asynchronous seeds' ``what`` (their final returns, by default) says against the synchronous seeds',
+    whichever way it goes."""
     if lagged is None or synchronous is None:
         missing = [side for side, stats in (("asynchronous", lagged), ("synchronous", synchronous)) if stats is None]
         return (f"{label}: not run yet (no {' and no '.join(missing)} seed at this step), so nothing is claimed "
@@ -314,10 +321,8 @@ def lag_reading(label: str, lagged, synchronous) -> str:
         return (f"{label}: {lagged.n_seeds} asynchronous and {synchronous.n_seeds} synchronous seed(s) at this step, "
                 f"so the two loops are not compared yet.")
     p = rank_test_p(lagged.returns, synchronous.returns)
-    text = (f"{label}: final return IQM {iqm_cell(lagged)} against the synchronous loop's {iqm_cell(synchronous)} "
-            f"({lagged.n_seeds} and {synchronous.n_seeds} seeds), exact two-sided rank test p = {p:.2f}; the "
-            f"asynchronous IQM lies {'inside' if synchronous.worst <= lagged.iqm <= synchronous.best else 'outside'} "
-            f"the synchronous seeds' range ({synchronous.worst:,.0f} to {synchronous.best:,.0f}). ")
+    text = (f"{label}: {what} IQM {iqm_cell(lagged)} against the synchronous loop's {iqm_cell(synchronous)} "
+            f"({lagged.n_seeds} and {synchronous.n_seeds} seeds), exact two-sided rank test p = {p:.2f}. ")
     if lagged.best < synchronous.worst or lagged.worst > synchronous.best:
         side = "below" if lagged.best < synchronous.worst else "above"
         text += f"Every asynchronous seed ended {side} every synchronous one, "
@@ -325,15 +330,29 @@ def lag_reading(label: str, lagged, synchronous) -> str:
                        f"yet p = {p:.2f} is not significant at 5%: these seeds point "
                        f"{'against' if side == 'below' else 'for'} the lagged loop, and more seeds would be needed to "
                        f"call it a difference.")
-    return text + ("The seeds overlap: they do not tell the two loops apart, so a cost (or gain) of the lag smaller "
-                   "than the seeds' spread is neither shown nor ruled out.")
+    return text + (f"The seeds overlap: they do not order the two loops, and the IQM gap of "
+                   f"{lagged.iqm - synchronous.iqm:+,.0f} is not resolved by {lagged.n_seeds} and "
+                   f"{synchronous.n_seeds} seeds: neither a cost of the lag nor its absence is shown.")
+
+
+def curve_means(run: dict, seeds) -> SeedStatistics | None:
+    """Each seed's mean return over all its evaluations (the area under its learning curve, per evaluation), for the
+    seeds that reached the last evaluation: a reading of how fast each learned, where the final return of a task
+    that has plateaued says little."""
+    keep = [i for i, seed in enumerate(run["seeds"]) if seed in seeds and np.isfinite(run["returns"][i]).all()]
+    return seed_statistics(run["returns"][keep].mean(axis=1)) if keep else None
 
 
 # each asynchronous experiment against the synchronous runs it shares its seeds with
 async_experiments = {"ch07-async-pendulum-lead8": "ch04-pendulum-15k",
                      "ch07-async-pendulum-lead200": "ch04-pendulum-15k",
                      "ch07-async-hopper-lead200": "ch06-twin-q"}
-async_curves = {}
+async_curves, async_lags, async_finals, async_curve_means = {}, {}, {}, {}
+# the plan as the prose above describes it: (L, K, steps) of each asynchronous experiment
+assert {name: (plan.experiments[name]["config"]["max_lead"], plan.experiments[name]["config"]["weight_sync_every"],
+               plan.items_of(name)[0].steps) for name in async_experiments} == {
+    "ch07-async-pendulum-lead8": (8, 1, 15_000), "ch07-async-pendulum-lead200": (200, 50, 15_000),
+    "ch07-async-hopper-lead200": (200, 50, 100_000)}
 for name, sync_name in async_experiments.items():
     spec, (env_id,) = plan.experiments[name], plan.experiments[name]["envs"]
     step = plan.items_of(name)[0].steps
@@ -357,15 +376,30 @@ for name, sync_name in async_experiments.items():
         assert AsyncSACConfig.from_dict(m.get("config") or m["sac_config"]) == hyperparameters
     recorded = [m["async"] for m in lagged_runs.get(env_id, {"meta": []})["meta"] if "async" in m]
     if recorded:
+        max_lead, sync_every = spec["config"]["max_lead"], spec["config"]["weight_sync_every"]
+        for r in recorded:  # kappa = 1 with a bounded lead: the Trainer's updates, and every lag within its bound
+            assert r["update_ratio"] == 1.0 and r["policy_lag_max"] <= r["policy_lag_bound"] == max_lead + sync_every - 1
+        at_cap = all(r["policy_lag_mean"] >= max_lead - 1 for r in recorded)  # less only while it gets ahead
         print(f"measured policy lag (updates): mean {np.mean([r['policy_lag_mean'] for r in recorded]):.1f} over "
               f"{len(recorded)} seed(s), largest {max(r['policy_lag_max'] for r in recorded)}, bound "
               f"{recorded[0]['policy_lag_bound']}; achieved update ratio "
-              f"{', '.join(str(r['update_ratio']) for r in recorded)}")
+              f"{', '.join(str(r['update_ratio']) for r in recorded)}; every seed's mean lag "
+              f"{'at least' if at_cap else 'NOT always at least'} L - 1 = {max_lead - 1} (predicted at the cap: "
+              f"about L + (K - 1)/2 = {max_lead + (sync_every - 1) / 2:g}): the sampler "
+              f"{'sat at its cap, as predicted' if at_cap else 'did not always sit at its cap'}")
+        async_lags[name] = recorded
     elif env_id in lagged_runs:
         print("the published metadata carries no lag measurement")
     finals = [statistics_at(results[env_id], step) if env_id in results else None
               for results in (lagged_runs, synchronous_runs)]
     print(lag_reading(f"{env_id}, {label}", *finals))
+    async_finals[name] = finals
+    if all(env_id in results for results in (lagged_runs, synchronous_runs)):
+        assert np.array_equal(lagged_runs[env_id]["steps"], synchronous_runs[env_id]["steps"])  # the same evaluations
+        means = [curve_means(results[env_id], spec["seeds"]) for results in (lagged_runs, synchronous_runs)]
+        print("added after the runs were seen, so a second look and not a test fixed in advance: "
+              + lag_reading(f"{env_id}, {label}", *means, what="mean return over all evaluations"))
+        async_curve_means[name] = means
     print()
     async_curves.setdefault(env_id, {})[f"asynchronous, {label}"] = lagged_runs
     async_curves[env_id].setdefault("synchronous", synchronous_runs)
@@ -711,16 +745,42 @@ if smoothness:
 # The source's worry is the hardware; the learner's is whether smoother exploration explores worse. The run plan
 # trains SAC on Hopper-v5 with pink noise (`ch07-pink-noise`) and behind the 10 Hz filter
 # (`ch07-lowpass`, on `softac/Hopper-lowpass10hz-v0`), three seeds of 100k steps each, against white-noise SAC by the
-# same code on the same seeds (chapter 6's `ch06-twin-q`). The claim that could fail: each variant's return stays
-# within the seed noise of white-noise SAC, i.e. its IQM lies inside the white runs' worst-to-best range. An IQM
-# *above* that range breaks the claim in the direction that costs nothing: it would say that the smooth noise helps,
-# a claim of its own that the rank test over the seeds has to carry (and with three seeds a side it cannot go below
-# $p = 0.10$; where the seeds overlap, it carries nothing). The filtered runs are evaluated
+# same code on the same seeds (chapter 6's `ch06-twin-q`); the cell checks from the metadata that each pair differs
+# in the noise or the environment alone. The claim that could fail: each variant's return stays within the seed noise
+# of white-noise SAC, which with three seeds a side can only mean that the seeds do not order the two: it fails if
+# every variant seed ends below every white seed, and that, the strongest ordering three seeds can give ($p = 0.10$),
+# would indicate a cost without establishing it. So the claim is weak by construction, and the sentences give with it
+# the difference of the IQMs and its bootstrap interval: how large a cost the seeds leave open. (This chapter first
+# read "within the seed noise" as "the variant's IQM inside the white seeds' range"; a review replaced that, before
+# the filtered runs were in, because the mean of three seeds lands outside the range of three others about a third of
+# the time when all six come from one distribution: the cell below simulates it.) Every variant seed above every white
+# seed would indicate a gain, a claim of its own that the rank test has to carry. The filtered runs are evaluated
 # behind the filter, on a robot that is harder to control, so their return answers a different question (can SAC
 # learn through the filter?) and not "is the filter free". The lines below are generated from the committed numbers.
 
 # %%
+def same_learner(reference_runs: dict, variant_runs: dict, differs_in: dict) -> None:
+    """Assert that every committed run of a variant used the reference runs' gradient step, one of their seeds and
+    their SACConfig but for the fields in ``differs_in`` (field: the variant's value): one change at a time."""
+    metas = [m for results in (reference_runs, variant_runs) for run_ in results.values() for m in run_["meta"]]
+    assert len({m.get("update", "reference") for m in metas}) <= 1  # one gradient step on both sides
+    reference_metas = [m for run_ in reference_runs.values() for m in run_["meta"]]
+    for m in (m for run_ in variant_runs.values() for m in run_["meta"]):
+        assert m["seed"] in {r["seed"] for r in reference_metas}
+        for reference in reference_metas:
+            assert {**reference["sac_config"], **differs_in} == m["sac_config"], "the variant differs in more"
+
+
+# how often a mean of three seeds lands outside three others' range when all six share one distribution
+draws = np.random.default_rng(0).standard_normal((200_000, 2, 3))
+means = draws[:, 0].mean(axis=1)
+outside = (means < draws[:, 1].min(axis=1)) | (means > draws[:, 1].max(axis=1))
+print(f"a mean of three normal seeds outside three others' range, all from one distribution: {outside.mean():.0%} of "
+      f"200,000 draws")
 STEPS = {name: plan.items_of(name)[0].steps for name in ("ch07-pink-noise", "ch07-lowpass")}
+assert set(STEPS.values()) == {REFERENCE_STEPS}  # compared at the reference's step count
+same_learner(white_runs, plan.results("ch07-pink-noise"), {"exploration_noise": "pink"})
+same_learner(white_runs, plan.results("ch07-lowpass"), {})  # the environment alone differs
 smooth_variants = {"white noise (ch06-twin-q)": (white_runs, "Hopper-v5", REFERENCE_STEPS),
                    "pink noise": (plan.results("ch07-pink-noise"), "Hopper-v5", STEPS["ch07-pink-noise"]),
                    "10 Hz filter": (plan.results("ch07-lowpass"), "softac/Hopper-lowpass10hz-v0",
@@ -874,6 +934,29 @@ else:
 # A p99 or a maximum is what a control loop must budget for: the median says how fast a call usually is, the tail
 # how late an action can come. On a shared machine the tail includes other processes' time slices.
 #
+# The committed measurement, `benchmarks/latency.py` run on an idle machine with Stable-Baselines3's `predict` beside
+# the two (its file records where and when; its figures are that machine's, and the ratios are what carries over):
+
+# %%
+LATENCY = Path(plan.results_root) / "latency.json"
+if LATENCY.exists():
+    measured = json.loads(LATENCY.read_text())
+    print(f"benchmarks/latency.py on {measured['cpu']} ({measured['date']}, torch {measured['torch']}, "
+          f"{measured['threads']} thread): {measured['env']} actor {'-'.join(map(str, measured['actor']))}, "
+          f"{measured['calls']:,} calls each in {measured['rounds']} interleaved rounds")
+    print(f"{'batch-1 call':<34} {'p50 (us)':>9} {'p99 (us)':>9} {'max (us)':>9}")
+    for name, figures in measured["latency"].items():
+        print(f"{name:<34} {figures['p50_us']:>9.1f} {figures['p99_us']:>9.1f} {figures['max_us']:>9.1f}")
+    numpy_p50, act_p50, sb3_p50 = (figures["p50_us"] for figures in measured["latency"].values())
+    print(f"at the median the numpy policy is {act_p50 / numpy_p50:.1f}x faster than agent.act and "
+          f"{sb3_p50 / numpy_p50:.0f}x faster than SB3's predict; every p99 "
+          f"{'within' if max(f['p99_us'] for f in measured['latency'].values()) < HOPPER_DT * 1e6 else 'NOT within'} "
+          f"Hopper's {HOPPER_DT * 1e3:g} ms control period")
+else:
+    print(f"{LATENCY} is not committed: run OMP_NUM_THREADS=1 python benchmarks/latency.py --json {LATENCY} on an idle "
+          f"machine")
+
+# %% [markdown]
 # ## 4. History against latency
 #
 # A command reaches the motors $d$ control periods after the state it was computed from was measured (the
@@ -973,6 +1056,9 @@ for t in range(5):
 delay_names = ("ch07-delay1", "ch07-delay1-history4")
 for name in delay_names:
     print(experiment_state(plan, name).note())
+for name in delay_names:  # SAC by the same code and seeds; only the environment differs
+    assert plan.items_of(name)[0].steps == REFERENCE_STEPS
+    same_learner(white_runs, plan.results(name), {})
 delay_variants = {"no delay (ch06-twin-q)": (white_runs, "Hopper-v5", REFERENCE_STEPS),
                   "delay 1, plain": (plan.results("ch07-delay1"), "softac/Hopper-delay1-v0",
                                      plan.items_of("ch07-delay1")[0].steps),
@@ -982,7 +1068,8 @@ print(variant_table(delay_variants))
 delay_stats = {label: statistics_at(results[env_id], step) if env_id in results else None
                for label, (results, env_id, step) in delay_variants.items()}
 print(history_verdict(delay_stats["delay 1, plain"], delay_stats["delay 1, history 4"],
-                      delay_stats["no delay (ch06-twin-q)"], k=k, obs_dim=obs_dim, act_dim=act_dim))
+                      delay_stats["no delay (ch06-twin-q)"], k=k, obs_dim=obs_dim, act_dim=act_dim,
+                      control_period_ms=HOPPER_DT * 1000))
 fig, ax = plt.subplots(figsize=(7, 3.6))
 drawn = plot_variants(ax, delay_variants, "Hopper with a one-step action delay")
 plt.tight_layout()
@@ -1091,7 +1178,10 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # (`ch07-relabel-source`, three seeds), then continues each run for 30k steps on `softac/Hopper-speed1-v0` in two
 # ways, every stored reward relabelled (`ch07-relabel`) or the old rewards kept (`ch07-relabel-stale`, which
 # isolates what relabelling itself adds), against 30k steps on the new task from scratch (`ch07-relabel-restart`,
-# random phase included). A continuation is a run of its own (`start_from` in the plan): the queue loads its source's
+# random phase included). Against starting over, a continuation reuses the agent as well as the data: its networks,
+# optimisers and temperature carry on, so that comparison measures the two together (a fresh agent on the relabelled
+# buffer, not run here, would isolate the data); against the stale continuation, only the stored rewards differ.
+# A continuation is a run of its own (`start_from` in the plan): the queue loads its source's
 # checkpoint (agent, optimisers, temperature, buffer and random generators), relabels the stored rewards or keeps them,
 # evaluates the old policy under the new reward (0 new steps), and trains on with the same SACConfig. The two
 # continuations of a seed thus start from one and the same state and differ only in the stored rewards. All arms are
@@ -1140,6 +1230,8 @@ reuse_arms = {"relabelled continuation": ("ch07-relabel", source_steps), "stale 
 reuse_results = {label: plan.results(name) for label, (name, _) in reuse_arms.items()}
 restart_config = SACConfig.from_dict(plan.experiments["ch07-relabel-restart"].get("config", {}))
 restart_s0 = max(restart_config.random_steps, restart_config.batch_size - 1)  # the Trainer's steps before an update
+# the numbers the prose above gives, checked against the plan
+assert (source_steps, new_steps, restart_config.random_steps, new_steps - restart_s0) == (50_000, 30_000, 5_000, 25_000)
 
 # at 0 new steps both continuations evaluate the same policy (the source's) with the same seeds: equal rows, or they
 # did not start from the same checkpoint
@@ -1156,6 +1248,7 @@ if len(continued) == 2 and all(source_steps in run_["steps"] for run_ in continu
           f"{', '.join(f'{at_start[1][seed]:,.1f}' for seed in both)}: "
           + ("equal, as one checkpoint and one evaluation must give" if same else
              "NOT equal: the two arms did not start from the same state, and their comparison mixes that in"))
+    assert same, "the two continuations of a seed must start from one checkpoint"
 reuse_stats = {}
 for at in (5_000, new_steps):
     variants = {label: (reuse_results[label], SPEED1, offset + at) for label, (_, offset) in reuse_arms.items()}
@@ -1219,6 +1312,7 @@ print(inspect.getsource(perturb.RandomPush.step))
 
 # %%
 robust_episodes = 1 if QUICK else 3
+assert max(perturb.PERTURBATIONS["terrain"].sizes) == 0.4  # the largest A the prose above names
 
 
 def sweep_sizes(kind: str, largest: bool) -> list[float]:
@@ -1276,9 +1370,12 @@ else:
 # %% [markdown]
 # ### The queue's experiment: SAC against TD3 under the same perturbations
 #
-# The post credits the Minitaur's robustness to entropy maximisation. A test of that reading compares SAC with a
-# learner that has no entropy term: `ch07-td3-ant` trains TD3 (chapter 6) on nominal Ant-v5, three seeds of 100k
-# steps, with its actors exported; SAC's are chapter 5's. Once the TD3 actors exist, the cell below runs both sets
+# The post credits the Minitaur's robustness to entropy maximisation. Comparing SAC with a learner that has no
+# entropy term bears on that reading without isolating it: TD3 (chapter 6) differs from SAC in more than the entropy
+# (a deterministic actor, target smoothing, delayed actor updates, Gaussian exploration noise), and SAC's actors here
+# are chapter 5's, made by earlier code; SAC with its temperature fixed near zero, on the same code, would isolate the
+# entropy and is not run. `ch07-td3-ant` trains TD3 on nominal Ant-v5, three seeds of 100k steps, with its actors
+# exported. Once the TD3 actors exist, the cell below runs both sets
 # through the same perturbations (in quick mode one actor each, one size, one episode; in full mode every actor, the
 # middle and largest sizes, two episodes), and the full sweep of every size, five episodes each, is
 # `OMP_NUM_THREADS=1 python benchmarks/robustness.py book/results/mujoco/Ant-v5_seed*_actor.pt
@@ -1286,7 +1383,10 @@ else:
 # bears on robustness is how each falls from its own nominal return as the size grows; three actors each cannot make
 # that a significant difference. Ant's return pays 1 a step for staying healthy, so an actor that stops walking but
 # stands keeps much of it: the distance walked (the final $x$) is printed beside the return, each as a share of its
-# own nominal value.
+# own nominal value. Neither is a monotone measure of robustness: with less friction or more mass an actor can slide
+# or be carried further than it walks on the nominal robot (a share above 100%). For each perturbation the shares of
+# the two learners' actors are compared by the rank test; the four perturbations reuse the same actors, so their
+# verdicts are not independent and are not pooled.
 
 # %%
 print(experiment_state(plan, "ch07-td3-ant").note())
@@ -1298,6 +1398,7 @@ if td3_actors and ant_actors:
     sizes_of = {kind: sweep_sizes(kind, largest=not QUICK) for kind in perturb.PERTURBATIONS}
     compared = {label: {seed: robustness(deployed(path), sizes_of, 1 if QUICK else 2) for seed, path in actors.items()}
                 for label, actors in chosen.items()}
+    kept_shares = {}  # perturbation: {learner: SeedStatistics of each actor's kept share}
     fig, axes = plt.subplots(1, 4, figsize=(13, 3), sharey=True)
     for ax, kind in zip(axes, perturb.PERTURBATIONS):
         for colour, (label, by_seed) in zip(("C0", "C3"), compared.items()):
@@ -1318,6 +1419,11 @@ if td3_actors and ant_actors:
             print(f"{kind:<9} {label}: nominal return {means[:, 0].mean():,.0f}, at size {sizes[-1]:g} "
                   f"{means[:, -1].mean():,.0f} ({kept(means, 'return')}); walked {walked[:, 0].mean():.1f} m "
                   f"nominal, {walked[:, 1].mean():.1f} m ({kept(walked, 'distance')}); over {len(by_seed)} actor(s)")
+            if np.all(means[:, 0] > 0):
+                kept_shares.setdefault(kind, {})[label] = seed_statistics(means[:, -1] / means[:, 0])
+        if len(kept_shares.get(kind, {})) == 2:
+            print(f"{kind:<9} share of its own nominal return kept at the largest size, per actor: "
+                  + rank_comparison("SAC", kept_shares[kind]["SAC"], "TD3", kept_shares[kind]["TD3"]))
         ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
         ax.xaxis.label.set_size(7)
     axes[0].set_ylabel("return")

@@ -6,8 +6,9 @@ def ou_step(eps, xi, rho):
     """One step of the standardised Ornstein-Uhlenbeck noise, eq. (standard-ou):
     eps_next = rho eps + sqrt(1 - rho^2) xi.
     eps: the current noise (an array of any shape), xi: fresh N(0, 1) draws of the same shape, rho: the lag-1
-    correlation, in [0, 1) (anything else is a ValueError). If eps ~ N(0, 1), eps_next ~ N(0, 1) too, so the noise
-    can stand in for SAC's white eps without changing log pi. Returns an array of eps's shape."""
+    correlation, in [0, 1) (anything else is a ValueError). If eps ~ N(0, 1), eps_next ~ N(0, 1) too, so each step's
+    action keeps pi's law at that (mu, sigma) and sigma(s) stays the only exploration scale. Returns an array of
+    eps's shape."""
     # TODO: scale the innovation so that the variance stays 1 (rho^2 + ? = 1). DDPG's OU step,
     # x + theta (0 - x) dt + sigma sqrt(dt) xi, has another stationary variance: it is not this one.
     raise NotImplementedError

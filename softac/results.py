@@ -796,57 +796,82 @@ def variant_table(variants: dict[str, tuple[dict, str, int]]) -> str:
     return "\n".join(lines)
 
 
+def iqm_difference_interval(a: SeedStatistics, b: SeedStatistics, confidence: float = CONFIDENCE,
+                            n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> tuple[float, float]:
+    """Percentile-bootstrap interval for IQM(a) - IQM(b), resampling each side's seeds with replacement on its own
+    (two independent sets of runs). Needs two seeds a side. With three seeds a side it spans nearly the difference
+    between a's worst and b's best up to a's best and b's worst: it says how large a difference the seeds leave open."""
+    if a.n_seeds < 2 or b.n_seeds < 2:
+        raise ValueError(f"a bootstrap interval needs at least 2 seeds a side, got {a.n_seeds} and {b.n_seeds}")
+    rng = np.random.default_rng(seed)
+    draws = [trim_mean(rng.choice(np.asarray(side.returns), size=(n_resamples, side.n_seeds)), 0.25, axis=1)
+             for side in (a, b)]
+    low, high = np.percentile(draws[0] - draws[1], [50 * (1 - confidence), 50 * (1 + confidence)])
+    return float(low), float(high)
+
+
 def against_reference(name: str, stats: SeedStatistics | None, reference_name: str,
                       reference: SeedStatistics | None) -> str:
-    """Whether a variant's return stays within the seed noise of a reference, generated from the numbers: where the
-    variant's IQM lies against the reference's worst-to-best range over its seeds, then ``rank_comparison``'s
-    sentence on whether the seeds order the two."""
+    """Whether a variant's return is shown to differ from a reference's, generated from the numbers: the IQM
+    difference with its bootstrap interval (``iqm_difference_interval``: how large a cost the seeds leave open), then
+    ``rank_comparison``'s sentence, which is the criterion: the variant "stays within the seed noise" of the
+    reference unless every seed of one lies above every seed of the other. Where the variant's IQM lies against the
+    reference's range is not a criterion: with three seeds a side, a mean of three lands outside the other three's
+    range about a third of the time when both come from one distribution."""
     if stats is None or reference is None:
         missing = [n for n, s in ((name, stats), (reference_name, reference)) if s is None]
         return f"{' and '.join(missing)}: no seed at this step yet, so {name} is not compared with {reference_name}."
-    if reference.worst <= stats.iqm <= reference.best:
-        where = (f"{name}'s IQM ({stats.iqm:,.0f}) lies inside {reference_name}'s worst-to-best range "
-                 f"({reference.worst:,.0f} to {reference.best:,.0f} over {reference.n_seeds} seeds): within its seed "
-                 f"noise.")
-    else:
-        side, gap = (("above", stats.iqm - reference.best) if stats.iqm > reference.best
-                     else ("below", reference.worst - stats.iqm))
-        where = (f"{name}'s IQM ({stats.iqm:,.0f}) lies {side} {reference_name}'s worst-to-best range "
-                 f"({reference.worst:,.0f} to {reference.best:,.0f} over {reference.n_seeds} seeds), by {gap:,.0f}: "
-                 f"outside its seed noise.")
-    return where + " " + rank_comparison(name, stats, reference_name, reference)
+    if stats.n_seeds < 2 or reference.n_seeds < 2:
+        return (f"With {stats.n_seeds} {name} and {reference.n_seeds} {reference_name} seed(s), {name} is not "
+                f"compared with {reference_name} yet: a rank test needs two seeds on each side.")
+    low, high = iqm_difference_interval(stats, reference)
+    text = (f"{name} minus {reference_name}: IQM {stats.iqm - reference.iqm:+,.0f} [{low:+,.0f}, {high:+,.0f}] "
+            f"({CONFIDENCE:.0%} bootstrap over both sets of seeds). ")
+    text += rank_comparison(name, stats, reference_name, reference) + " "
+    if stats.best < reference.worst:
+        return text + (f"Verdict: a cost is indicated ({name} below every {reference_name} seed), not established.")
+    if stats.worst > reference.best:
+        return text + (f"Verdict: no cost; {name}'s seeds all lie above, a gain indicated, not established.")
+    return text + (f"Verdict: within the seed noise of {reference_name}; no cost is shown, and one as large as "
+                   f"{max(0.0, -low):,.0f} is not ruled out by these seeds.")
 
 
 def history_verdict(plain: SeedStatistics | None, stacked: SeedStatistics | None,
-                    undelayed: SeedStatistics | None = None, *, k: int, obs_dim: int, act_dim: int) -> str:
+                    undelayed: SeedStatistics | None = None, *, k: int, obs_dim: int, act_dim: int,
+                    control_period_ms: float) -> str:
     """Chapter 7's reading of SAC on a delayed robot with the plain observation (``plain``) against the same with a
     k-step history (``stacked``), whichever way it goes: which the seeds favour (``rank_comparison``), what each
-    outcome suggests, and, with ``undelayed`` (the robot without the delay), what the delay cost the plain learner.
-    Generated from the numbers, so that it stays true of whatever is committed."""
+    outcome is consistent with, and, with ``undelayed`` (the robot without the delay), whether the seeds show that
+    the delay cost either learner. Generated from the numbers, so that it stays true of whatever is committed; with
+    fewer than two seeds on either side it reads nothing."""
     if plain is None or stacked is None:
         missing = [name for name, stats in (("plain", plain), ("history", stacked)) if stats is None]
         return (f"The delayed runs are not compared yet ({' and '.join(missing)}: no seed at this step), and nothing "
                 f"is read from them.")
+    if plain.n_seeds < 2 or stacked.n_seeds < 2:
+        return (f"The delayed runs are not compared yet ({plain.n_seeds} plain and {stacked.n_seeds} history "
+                f"seed(s) at this step: a rank test needs two a side), and nothing is read from them.")
     widths = f"{k * (obs_dim + act_dim)} numbers in place of {obs_dim}"
     text = rank_comparison("history", stacked, "plain", plain) + " "
     if stacked.worst > plain.best:
-        text += (f"Read: the pending action the plain observation lacks cost that learner more than the wider input "
-                 f"({widths}) cost the history's; the history, which holds the pending action, is the state the "
-                 f"delayed robot needs.")
+        text += (f"Read: these seeds point to the history (an ordering, not established): consistent with the "
+                 f"pending action, which the plain observation lacks, costing that learner more than the wider input "
+                 f"({widths}) cost the history's.")
     elif plain.worst > stacked.best:
-        text += (f"Read: the plain observation did better although the delay makes it non-Markovian. The pending "
-                 f"action was chosen from the previous observation, one step (8 ms) older than the current one, so "
-                 f"its deterministic part is nearly a function of what the plain learner sees and only its "
-                 f"exploration noise is hidden, while the history's input is wider ({widths}) and that may cost "
-                 f"samples; this is one explanation, which these runs do not test (a longer delay, or the history of "
-                 f"actions alone, would).")
+        text += (f"Read: these seeds point to the plain observation (an ordering, not established), although the "
+                 f"delay makes it non-Markovian. The pending action was chosen from the previous observation, one "
+                 f"step ({control_period_ms:g} ms) older than the current one, so its deterministic part is nearly a "
+                 f"function of what the plain learner sees and only its exploration noise is hidden, while the "
+                 f"history's input is wider ({widths}) and that may cost samples; this is one explanation, which "
+                 f"these runs do not test (a longer delay, or the history of actions alone, would).")
     else:
-        text += (f"Read: at one step of delay these seeds do not separate what the missing action costs from what "
-                 f"the wider input ({widths}) costs; the hidden part of the state may be small, the pending action "
-                 f"having been chosen from an observation one step older. More seeds, or a longer delay, would "
-                 f"separate the two if they differ.")
+        text += (f"Read: at one step ({control_period_ms:g} ms) of delay these seeds do not separate what the missing "
+                 f"action costs from what the wider input ({widths}) costs; the hidden part of the state may be "
+                 f"small, the pending action having been chosen from an observation one step older. More seeds, or "
+                 f"a longer delay, would separate the two if they differ.")
     if undelayed is not None:
-        text += (f" Without the delay SAC reached an IQM of {undelayed.iqm:,.0f}: the delay cost the plain learner "
-                 f"{undelayed.iqm - plain.iqm:,.0f} and the learner with the history "
-                 f"{undelayed.iqm - stacked.iqm:,.0f} (IQM against IQM; negative: better than undelayed).")
+        text += (f" Against SAC without the delay (IQM {undelayed.iqm:,.0f}; IQM gaps {undelayed.iqm - plain.iqm:+,.0f} "
+                 f"for the plain learner and {undelayed.iqm - stacked.iqm:+,.0f} for the history's, positive where "
+                 f"the delay cost return): " + rank_comparison("plain", plain, "undelayed", undelayed) + " "
+                 + rank_comparison("history", stacked, "undelayed", undelayed))
     return text

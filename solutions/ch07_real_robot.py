@@ -6,8 +6,9 @@ def ou_step(eps, xi, rho):
     """One step of the standardised Ornstein-Uhlenbeck noise, eq. (standard-ou):
     eps_next = rho eps + sqrt(1 - rho^2) xi.
     eps: the current noise (an array of any shape), xi: fresh N(0, 1) draws of the same shape, rho: the lag-1
-    correlation, in [0, 1) (anything else is a ValueError). If eps ~ N(0, 1), eps_next ~ N(0, 1) too, so the noise
-    can stand in for SAC's white eps without changing log pi. Returns an array of eps's shape."""
+    correlation, in [0, 1) (anything else is a ValueError). If eps ~ N(0, 1), eps_next ~ N(0, 1) too, so each step's
+    action keeps pi's law at that (mu, sigma) and sigma(s) stays the only exploration scale. Returns an array of
+    eps's shape."""
     if not 0.0 <= rho < 1.0:
         raise ValueError(f"rho must lie in [0, 1), got {rho}")
     eps, xi = np.asarray(eps, dtype=np.float64), np.asarray(xi, dtype=np.float64)

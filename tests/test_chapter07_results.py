@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from softac.baselines import TD3
-from softac.results import (against_reference, exported_actors, history_verdict, seed_statistics, statistics_at,
-                            variant_table)
+from softac.results import (against_reference, exported_actors, history_verdict, iqm_difference_interval,
+                            seed_statistics, statistics_at, variant_table)
 from softac.sac import SAC
 
 from chapter_helpers import ROOT, exported_actor, publish_made_up_run, run_chapter
@@ -66,39 +66,61 @@ def test_the_variant_table_gives_each_variant_on_its_own_environment_or_not_run_
     assert statistics_at(plan.results("ch07-delay1")["softac/Hopper-delay1-v0"], BUDGET).iqm == pytest.approx(1100.0)
 
 
-def test_against_reference_says_inside_or_outside_the_references_seed_range():
+def test_against_reference_reads_the_seeds_ordering_and_gives_the_difference_interval():
     white = stats(700.0, 1200.0, 1600.0)
-    inside = against_reference("pink", stats(900.0, 1000.0, 1300.0), "white", white)
-    assert "lies inside white's worst-to-best range (700 to 1,600 over 3 seeds): within its seed noise" in inside
-    assert "overlap" in inside  # rank_comparison's sentence follows
+    overlapping = against_reference("pink", stats(900.0, 1000.0, 1300.0), "white", white)
+    assert "pink minus white: IQM -100 [" in overlapping  # 1066.7 - 1166.7
+    assert "overlap" in overlapping and "Verdict: within the seed noise of white; no cost is shown" in overlapping
+    low, high = iqm_difference_interval(stats(900.0, 1000.0, 1300.0), white)
+    assert 900.0 - 1600.0 <= low < -100.0 < high <= 1300.0 - 700.0  # inside the extreme resamples, around the gap
+    assert f"one as large as {-low:,.0f} is not ruled out" in overlapping
     below = against_reference("filter", stats(100.0, 200.0, 300.0), "white", white)
-    assert "lies below white's worst-to-best range" in below and "by 500: outside its seed noise" in below
     assert "Every white seed ended above every filter seed" in below and "p = 0.10" in below
+    assert "Verdict: a cost is indicated" in below and "not established" in below
     above = against_reference("pink", stats(2000.0, 2100.0, 2200.0), "white", white)
-    assert "lies above" in above and "by 500" in above
+    assert "Verdict: no cost; pink's seeds all lie above" in above
+    # an IQM outside the reference's range is no verdict by itself: here the seeds overlap
+    outside = against_reference("pink", stats(474.0, 2667.0, 3140.0), "white", stats(410.0, 782.0, 838.0))
+    assert "Verdict: within the seed noise" in outside and "p = 0.40" in outside
     assert against_reference("pink", None, "white", white) == ("pink: no seed at this step yet, so pink is not "
                                                                 "compared with white.")
+    one_seed = against_reference("filter", stats(100.0), "white", white)
+    assert "not compared with white yet" in one_seed and "Verdict" not in one_seed
+
+
+def test_the_difference_interval_resamples_each_side_and_needs_two_seeds():
+    a, b = stats(10.0, 10.0, 10.0), stats(1.0, 2.0, 3.0)
+    low, high = iqm_difference_interval(a, b)
+    assert 7.0 <= low < 8.0 < high <= 9.0  # only b varies: 10 minus the bootstrap of b's mean
+    with pytest.raises(ValueError, match="2 seeds a side"):
+        iqm_difference_interval(stats(1.0), b)
 
 
 @pytest.mark.parametrize("plain,stacked,words", [
-    ((500.0, 600.0, 550.0), (900.0, 1000.0, 950.0), "the history, which holds the pending action, is the state"),
-    ((900.0, 1000.0, 950.0), (500.0, 600.0, 550.0), "the plain observation did better although the delay"),
+    ((500.0, 600.0, 550.0), (900.0, 1000.0, 950.0), "these seeds point to the history (an ordering, not established)"),
+    ((900.0, 1000.0, 950.0), (500.0, 600.0, 550.0), "these seeds point to the plain observation"),
     ((500.0, 900.0, 700.0), (600.0, 1000.0, 800.0), "these seeds do not separate what the missing action costs"),
 ])
 def test_the_history_verdict_reads_each_outcome_from_the_numbers(plain, stacked, words):
-    text = history_verdict(stats(*plain), stats(*stacked), stats(1200.0, 1300.0, 1250.0), k=4, obs_dim=11, act_dim=3)
+    text = history_verdict(stats(*plain), stats(*stacked), stats(1200.0, 1300.0, 1250.0), k=4, obs_dim=11, act_dim=3,
+                           control_period_ms=8)
     assert words in text and "56 numbers in place of 11" in text
-    assert sum(phrase in text for phrase in ("the history, which holds", "did better although",
+    assert sum(phrase in text for phrase in ("point to the history", "point to the plain",
                                              "these seeds do not separate")) == 1  # one reading, not two
-    assert (f"the delay cost the plain learner {1250 - np.mean(plain):,.0f} and the learner with the history "
-            f"{1250 - np.mean(stacked):,.0f}") in text  # three seeds: the IQM is the mean
+    assert (f"IQM gaps {1250 - np.mean(plain):+,.0f} for the plain learner and {1250 - np.mean(stacked):+,.0f} for "
+            f"the history's") in text  # three seeds: the IQM is the mean
+    # the delay's cost is read by the rank test against the undelayed seeds, not from the IQM gap alone
+    assert "Every undelayed seed ended above every plain seed" in text
 
 
-def test_the_history_verdict_without_both_runs_reads_nothing():
-    text = history_verdict(None, stats(1.0, 2.0), k=4, obs_dim=11, act_dim=3)
+def test_the_history_verdict_without_two_seeds_a_side_reads_nothing():
+    text = history_verdict(None, stats(1.0, 2.0), k=4, obs_dim=11, act_dim=3, control_period_ms=8)
     assert text == ("The delayed runs are not compared yet (plain: no seed at this step), and nothing is read "
                     "from them.")
-    assert "Read:" not in history_verdict(None, None, k=4, obs_dim=11, act_dim=3)
+    assert "Read:" not in history_verdict(None, None, k=4, obs_dim=11, act_dim=3, control_period_ms=8)
+    one_each = history_verdict(stats(500.0), stats(900.0), stats(1200.0, 1300.0), k=4, obs_dim=11, act_dim=3,
+                               control_period_ms=8)
+    assert "Read:" not in one_each and "1 plain and 1 history seed(s)" in one_each
 
 
 # ---------------------------------------------------------------------------------------------- the chapter
@@ -131,10 +153,11 @@ def test_the_chapter_compares_and_measures_what_has_been_committed(monkeypatch, 
     text = run_chapter(CHAPTER, monkeypatch, root)
     assert "ch07-pink-noise: complete, Hopper-v5 seeds [0, 1, 2] at 100,000 steps" in text
     assert "ch07-lowpass: partly run" in text and "seed 0 at 40,000" in text
-    assert "pink noise's IQM (1,100) lies inside white noise's worst-to-best range (1,000 to 1,500 over 3 seeds)" in text
-    assert "Without the delay SAC reached an IQM of 1,267" in text  # the same reference, undelayed
+    assert "pink noise minus white noise: IQM -167 [" in text and "Verdict: within the seed noise of white noise" in text
+    assert "Against SAC without the delay (IQM 1,267" in text  # the same reference, undelayed
+    assert "Every undelayed seed ended above every plain seed" in text
     assert "10 Hz filter: no seed at this step yet" in text
-    assert "Every history seed ended above every plain seed" in text and "the history, which holds" in text
+    assert "Every history seed ended above every plain seed" in text and "these seeds point to the history" in text
     assert "plotted: ['white noise (ch06-twin-q)', 'pink noise', '10 Hz filter']" in text  # partly run: drawn so far
     assert text.count("ch07-pink-noise seed ") == 3 and "(pink sampling)" in text  # the trained pink actors measured
     assert "ch07-lowpass: no exported actor yet" in text
@@ -153,22 +176,28 @@ def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(monke
     assert "ch06-twin-q: not run yet" in text
 
 
-def _publish_flat(plan, experiment: str, seed: int, first: int, last: int, value: float):
-    """A made-up run whose evaluation rows, every 2,500 steps from ``first`` to ``last``, all read ``value``."""
+def _publish_flat(plan, experiment: str, seed: int, first: int, last: int, value: float,
+                  first_value: float | None = None):
+    """A made-up run whose evaluation rows, every 2,500 steps from ``first`` to ``last``, all read ``value`` (the first
+    row ``first_value``, where given: a continuation's evaluation of its source's policy)."""
     rows = [{"step": step, "return_mean": value, "return_std": 1.0, "return_min": value, "return_max": value,
              "wall_time_s": step / 100, "alpha": 0.1} for step in range(first, last + 1, 2500)]
+    if first_value is not None:
+        rows[0].update(return_mean=first_value, return_min=first_value, return_max=first_value)
     publish_made_up_run(plan, experiment, seed, last, rows)
 
 
 def test_the_chapter_reads_the_data_reuse_arms_at_equal_new_steps(monkeypatch, plan):
     for seed in range(3):
         _publish_flat(plan, "ch07-relabel-source", seed, 2500, 50_000, 1500.0)
-        _publish_flat(plan, "ch07-relabel", seed, 50_000, 80_000, 800.0 + 50 * seed)  # the source's steps included
-        _publish_flat(plan, "ch07-relabel-stale", seed, 50_000, 80_000, 500.0 + 50 * seed)
+        # the source's steps included; at 0 new steps both evaluate the source's policy: the same row
+        _publish_flat(plan, "ch07-relabel", seed, 50_000, 80_000, 800.0 + 50 * seed, first_value=100.0 + seed)
+        _publish_flat(plan, "ch07-relabel-stale", seed, 50_000, 80_000, 500.0 + 50 * seed, first_value=100.0 + seed)
     for seed in range(2):  # one seed of starting over still to run
         _publish_flat(plan, "ch07-relabel-restart", seed, 2500, 30_000, 200.0 + 50 * seed)
     text = run_chapter(CHAPTER, monkeypatch, _results_with_chapter5(plan))
     assert "ch07-relabel: complete" in text and "ch07-relabel-restart: partly run" in text
+    assert "relabelled arm 100.0, 101.0, 102.0, stale arm 100.0, 101.0, 102.0: equal, as one checkpoint" in text
     for at in ("5,000", "30,000"):
         assert f"after {at} new environment steps on softac/Hopper-speed1-v0" in text
     assert text.count("Every relabelled continuation seed ended above every stale continuation seed") == 2
@@ -203,9 +232,11 @@ def test_the_chapter_reads_the_asynchronous_runs_against_the_synchronous_seeds_t
     synchronous = [line for line in lines if line.startswith("synchronous (ch04-pendulum-15k, seeds [0, 1, 2])")]
     assert len(synchronous) == 2 and all(" 3 " in line and "-150" in line for line in synchronous)  # seeds 0-2 only
     lead8 = next(line for line in lines if line.startswith("Pendulum-v1, L = 8, K = 1:"))
-    assert "The seeds overlap: they do not tell the two loops apart" in lead8 and "inside" in lead8
+    assert "The seeds overlap: they do not order the two loops, and the IQM gap of +0 is not resolved" in lead8
     lead200 = next(line for line in lines if line.startswith("Pendulum-v1, L = 200, K = 50:"))
     assert "Every asynchronous seed ended below every synchronous one" in lead200 and "p = 0.10" in lead200
-    assert "outside the synchronous seeds' range (-160 to -140)" in lead200
+    second_look = [line for line in lines if line.startswith("added after the runs were seen")]
+    assert len(second_look) == 2 and "mean return over all evaluations IQM -410" in second_look[1]  # flat rows
+    assert "Every asynchronous seed ended below every synchronous one" in second_look[1]
     hopper = next(line for line in lines if line.startswith("Hopper-v5, L = 200, K = 50:"))
     assert "not run yet" in hopper and "Every asynchronous seed" not in hopper
