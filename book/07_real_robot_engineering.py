@@ -83,6 +83,7 @@ import torch
 from matplotlib.ticker import FuncFormatter
 from scipy import stats
 
+import softac
 from softac import quick_mode
 from softac.baselines import OrnsteinUhlenbeckNoise as DDPGNoise
 from softac.baselines import load_policy
@@ -91,7 +92,7 @@ from softac.distributions import squashed_sample
 from softac.envs import make_env
 from softac.plotting import plot_learning_curves
 from softac.results import (SeedStatistics, against_reference, experiment_state, exported_actors, history_verdict,
-                            iqm_cell, rank_comparison, rank_test_p, seed_statistics, separation_everywhere,
+                            iqm_cell, iqm_difference_interval, rank_comparison, rank_test_p, seed_statistics,
                             statistics_at, variant_table)
 from softac.robot import deploy, metrics, noise, perturb, relabel, wrappers
 from softac.robot.async_sampling import AsyncSACConfig, AsyncTrainer, SimulatedControlPeriod, allowed_updates
@@ -426,7 +427,8 @@ plt.show()
 # %% [markdown]
 # ## 2. Smooth exploration
 #
-# SAC's action is reparameterised (chapter 1's eq. (reparameterisation)),
+# SAC's action is reparameterised (chapter 1's eq. (reparameterisation)) and squashed into the box (chapter 4's eq.
+# (tanh-log-prob)),
 #
 # $$ a_t = c + \sigma_a \odot \tanh\big(\mu(s_t) + \sigma(s_t) \odot \varepsilon_t\big), $$
 #
@@ -466,7 +468,10 @@ plt.show()
 # with fresh white noise inside the loss, and in a Markov environment the law of $(r, s')$ given $(s, a)$ is the
 # environment's however $a$ was chosen: the target is right for every stored pair,
 # and the behaviour decides only which pairs are stored. The actor and temperature losses average over stored states,
-# with fresh white noise too. That argument needs the observation to be a Markov state; on the filtered and delayed
+# with fresh white noise too. The temperature tunes $\pi$'s entropy, and so the marginal spread; it does not tune how
+# much new randomness each step brings: given the previous step, an OU step's fresh variance is $(1 - \rho^2)$ times
+# the marginal's (0.19 at $\rho = 0.9$), so the behaviour explores less per step than $\pi$'s entropy says, and more
+# slowly, at the same $\alpha$. That argument needs the observation to be a Markov state; on the filtered and delayed
 # robots below it is not, and there the law of the next observation given $(o, a)$ depends on how the earlier
 # actions were chosen, the noise included. DDPG's OU noise of chapter 6 is not standardised (its stationary variance
 # is $\sigma^2/(\theta(2 - \theta\,dt))$, 0.14 with its defaults, and it starts at 0): put inside the Gaussian, it
@@ -822,36 +827,61 @@ print("plotted:", drawn)
 # When the pink-noise and filtered runs have exported their actors, their own exploration can be measured the same
 # way: the trained pink actor sampling with pink noise (its config's) and the filtered actor behind its filter,
 # against the white-noise actors trained by the same code on the same seeds (`ch06-twin-q`'s, exported for this)
-# sampling with white noise, on the same initial states. Chapter 5's actors, which Experiment 4 used, were made by
-# earlier code: they serve to compare explorations on one fixed actor, not trained actors with each other.
+# sampling with white noise, on the same initial states; and each trained actor's deterministic policy, which is what
+# a robot runs once learning stops (behind its filter for the filtered actors). Chapter 5's actors, which Experiment
+# 4 used, were made by earlier code: they serve to compare explorations on one fixed actor, not trained actors with
+# each other. The sentences order the trained actors by their seeds, as the returns are ordered; lower is smoother.
 
 # %%
-trained_smooth = {"pink noise": ("ch07-pink-noise", "pink"), "10 Hz filter": ("ch07-lowpass", "white, 10 Hz filter")}
-for label, (name, kind) in trained_smooth.items():
+def measured_smoothness(path, seed: int, kinds) -> dict[str, dict[str, float]]:
+    """{kind: {"return", "jitter", "hf"}} of one exported actor, each a mean over ``smooth_episodes`` episodes."""
+    rows = smoothness_rows(SAC.load_actor(path), seed, kinds=kinds)
+    return {kind: {key: float(np.mean([r[key] for r in results])) for key in ("return", "jitter", "hf")}
+            for kind, results in rows.items()}
+
+
+def smoothness_line(head: str, m: dict) -> str:
+    return f"{head}: return {m['return']:,.0f}, jitter {m['jitter']:.4f}, HF share {m['hf']:.3f}"
+
+
+# label: (experiment, its exploration, its deterministic policy as the robot runs it)
+trained_smooth = {"pink noise": ("ch07-pink-noise", "pink", "deterministic"),
+                  "10 Hz filter": ("ch07-lowpass", "white, 10 Hz filter", "deterministic, 10 Hz filter")}
+white_actors = {seed: path for (env_id, seed), path in exported_actors(plan, "ch06-twin-q").items()
+                if env_id == "Hopper-v5"}
+white_measured = {seed: measured_smoothness(path, seed, ("white", "deterministic"))
+                  for seed, path in sorted(white_actors.items())}
+trained_smoothness = {}  # label: {seed: measured_smoothness}
+if not white_actors:
+    print("ch06-twin-q: no exported actor yet, no white-noise reference to measure")
+for seed, m in white_measured.items():
+    print(smoothness_line(f"ch06-twin-q seed {seed} (white sampling)", m["white"]))
+    print(smoothness_line(f"ch06-twin-q, seed {seed}, deterministic", m["deterministic"]))
+for label, (name, kind, deterministic) in trained_smooth.items():
     actors = exported_actors(plan, name)
     if not actors:
         print(f"{name}: no exported actor yet, nothing to measure")
         continue
+    trained = trained_smoothness[label] = {}
     for (env_id, seed), path in actors.items():
-        trained = SAC.load_actor(path)
-        results = smoothness_rows(trained, seed, kinds=(kind,))[kind]
-        print(f"{name} seed {seed} ({kind} sampling): return {np.mean([r['return'] for r in results]):,.0f}, jitter "
-              f"{np.mean([r['jitter'] for r in results]):.4f}, HF share {np.mean([r['hf'] for r in results]):.3f}")
-white_actors = {seed: path for (env_id, seed), path in exported_actors(plan, "ch06-twin-q").items()
-                if env_id == "Hopper-v5"}
-if not white_actors:
-    print("ch06-twin-q: no exported actor yet, no white-noise reference to measure")
-for seed, path in sorted(white_actors.items()):
-    results = smoothness_rows(SAC.load_actor(path), seed, kinds=("white",))["white"]
-    print(f"ch06-twin-q seed {seed} (white sampling): return {np.mean([r['return'] for r in results]):,.0f}, jitter "
-          f"{np.mean([r['jitter'] for r in results]):.4f}, HF share {np.mean([r['hf'] for r in results]):.3f}")
+        trained[seed] = measured_smoothness(path, seed, (kind, deterministic))
+        print(smoothness_line(f"{name} seed {seed} ({kind} sampling)", trained[seed][kind]))
+        print(smoothness_line(f"{name}, seed {seed}, {deterministic}", trained[seed][deterministic]))
+    if not white_measured:
+        continue
+    for mine, theirs, what in ((kind, "white", "exploring"), (deterministic, "deterministic", "deterministic")):
+        for key, key_label in (("jitter", "jitter"), ("hf", "HF share")):
+            ours = seed_statistics([m[mine][key] for m in trained.values()])
+            reference = seed_statistics([m[theirs][key] for m in white_measured.values()])
+            print(f"{label} against white-noise SAC, {what}, {key_label}: "
+                  + rank_comparison(f"{label} ({mine})", ours, f"white-noise SAC ({theirs})", reference))
 
 # %% [markdown]
 # ## 3. Low-latency inference
 #
 # On the robot only the deterministic policy runs, once per control period, on whatever computer the robot carries:
 #
-# $$ h_0 = s, \quad h_{l+1} = \operatorname{relu}(W_l h_l + b_l), \quad a = \operatorname{clip}\big(c + s_a \odot \tanh(W_L h_L + b_L),\ \text{low},\ \text{high}\big). \tag{deployed-policy} $$
+# $$ h_0 = s, \quad h_{l+1} = \operatorname{relu}(W_l h_l + b_l), \quad a = \operatorname{clip}\big(c + \sigma_a \odot \tanh(W_L h_L + b_L),\ \text{low},\ \text{high}\big). \tag{deployed-policy} $$
 #
 # `export_policy` writes exactly what that needs into one `.npz` file: each layer as float32 arrays (for SAC's actor,
 # only the mean's half of the last layer) and a JSON description; no pickled object, so loading it runs no code.
@@ -1437,31 +1467,89 @@ else:
 # %% [markdown]
 # ## What the measurements support
 #
+# Some of this chapter's runs were still training when this list was written; the cell after it names them, and
+# until they are in, their sections' generated sentences are all that is said of them.
+#
 # * **Asynchronous sampling** keeps a learner busy while a simulated robot takes 20 ms a step (plus the time to choose
-#   the action): more than one update
-#   per environment step where the synchronous loop does one, at the price of a policy lag of several updates; at
-#   $\kappa = 1$ with a bounded lead the run does exactly the Trainer's number of updates and the lag stays within its
-#   bound. Whether the lag costs learning at equal steps and equal updates is the queue's comparison in section 1,
-#   read from its committed runs; until they are committed, nothing is claimed.
+#   the action): more than one update per environment step where the synchronous loop does one, at the price of a
+#   policy lag of several updates (Experiments 1 and 2, asserted live). Through the queue, at $\kappa = 1$, every
+#   run did exactly the Trainer's updates (ratio 1.0) with every action's lag within its bound ($L + K - 1$: 8 and
+#   249), the sampler sitting at its cap. On Pendulum-v1 at 15k steps neither lead is told apart from the synchronous
+#   loop on the same seeds: $L = 8, K = 1$ overlaps ($p = 0.50$), and so does $L = 200, K = 50$ ($p = 0.70$), although
+#   its IQM is 85 lower, two of its three seeds ending below every synchronous seed; the second look, each seed's mean
+#   return over all its evaluations, overlaps for both ($p = 0.70$ and $1.00$). So a lag of a whole episode did not
+#   visibly slow learning on Pendulum, and whether it costs the final return is not resolved by three seeds. The
+#   Hopper run with the same lag is pending.
 # * **Smooth exploration**: OU and pink noise keep every step's $\varepsilon_t$ $\mathcal N(0, 1)$ (exactly by
 #   construction; measured over many chains), so the actions' per-step law at a given $(\mu, \sigma)$ is the $\pi$
-#   whose density SAC computes, while DDPG's unstandardised OU would not be; the behaviour as a whole depends on the
-#   history, which SAC's off-policy update allows on a Markov robot. On chapter 5's Hopper actors they lowered the
-#   jitter and the high-frequency share of the sampled actions, as did the 10 Hz filter for the commands it filtered. Whether training with them costs return is the
-#   queue's comparison above, and until it is committed, nothing is claimed.
-# * **Deployment**: the exported numpy policy equals the agent's deterministic action to float32 rounding; the
-#   latencies printed are this machine's at this moment.
+#   whose density SAC computes, while DDPG's unstandardised OU would not be; that SAC's update stays right with such
+#   a behaviour is an argument (the Markov state), not a measurement. On each of chapter 5's Hopper actors, OU and
+#   pink noise lowered the jitter and the high-frequency share of the sampled actions below white noise's, and the
+#   10 Hz filter lowered both for the commands it filtered (Experiment 4, asserted for every actor). Trained with pink
+#   noise, SAC's return at 100k stays within the seed noise of white-noise SAC by the same code ($p = 0.40$): no cost
+#   is shown, and none is established as a gain either; the IQM difference's interval leaves a cost of about 190
+#   open. The actors so trained did not explore more smoothly, in full mode's five episodes each: their jitter and
+#   high-frequency share with pink sampling overlap those of the white-trained actors with white sampling, and
+#   their deterministic policies overlap too. On a fixed actor the noise halves the jitter; what a trained actor's
+#   behaviour shows is the noise and the policy together, and these three pink-trained policies are not smoother
+#   (one of them, seed 0, is jerkier than any white-trained one). The filtered runs are pending.
+# * **Deployment**: the exported numpy policy equals the agent's deterministic action to float32 rounding. In the
+#   committed benchmark (its machine and date printed in section 3) it answers at the median about 1.6 times faster
+#   than `agent.act` and about 18 times faster than Stable-Baselines3's `predict`, and every p99 lies well within
+#   Hopper's 8 ms control period; the live latencies are this machine's at this moment.
 # * **Latency and history**: a one-step delay makes the plain observation non-Markovian, shown on two episodes that
-#   share $o_1$ and part at $o_2$; the history holds the pending command. Whether it pays on Hopper is read from the
-#   queue's runs, in the sentence above.
-# * **Data reuse**: relabelled rewards equal the new environment's, exactly. Whether reusing them pays is read from
-#   the queue's three arms (three seeds each) in the sentences of section 5; three seeds order two arms only when
-#   every seed of one beats every seed of the other.
+#   share $o_1$ and part at $o_2$; the history holds the pending command. Whether it pays on Hopper is pending.
+# * **Data reuse**: relabelled rewards equal the new environment's, exactly. Whether reusing the agent and its data
+#   pays against starting over, and what the relabelling adds to reusing them, are pending (three seeds order two
+#   arms, tentatively, only when every seed of one beats every seed of the other).
 # * **Robustness**: one SAC Ant actor's returns under each perturbation, a few episodes each: a description of that
-#   actor. The source's claim, that entropy maximisation makes policies robust, needs the SAC-against-TD3 comparison,
-#   and three actors each can show a difference in how far each falls but not establish one.
+#   actor. The SAC-against-TD3 comparison, which bears on the source's credit to entropy maximisation without
+#   isolating it, is pending.
 # * **The real robots' hours** of the source are its own; nothing here reproduces them.
-#
+
+# %%
+ROOT_RESULTS = Path(softac.__file__).resolve().parents[1] / "book" / "results"  # the book's own
+PENDING = {"ch07-async-hopper-lead200", "ch07-lowpass", "ch07-delay1", "ch07-delay1-history4", "ch07-relabel",
+           "ch07-relabel-stale", "ch07-td3-ant"}  # what the list above calls pending
+CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
+complete = {name: experiment_state(plan, name).complete for name in CH07}
+if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own results, the list must be up to date
+    assert {name for name, done in complete.items() if not done} <= PENDING, "the list calls a missing run finished"
+    finished_since = sorted(name for name in PENDING if complete[name])
+    if finished_since:  # committing a finished run must not break the book; the next edit of the list states it
+        print(f"complete since the list above was written, its finding not yet stated there: {finished_since}")
+    # asynchronous sampling, Pendulum
+    for name in ("ch07-async-pendulum-lead8", "ch07-async-pendulum-lead200"):
+        assert all(r["update_ratio"] == 1.0 and r["policy_lag_max"] <= r["policy_lag_bound"] for r in async_lags[name])
+    (lead8, sync8), (lead200, sync200) = (async_finals[n] for n in ("ch07-async-pendulum-lead8",
+                                                                     "ch07-async-pendulum-lead200"))
+    assert math.isclose(rank_test_p(lead8.returns, sync8.returns), 0.5)
+    assert math.isclose(rank_test_p(lead200.returns, sync200.returns), 0.7)
+    assert round(sync200.iqm - lead200.iqm) == 85 and sum(r < sync200.worst for r in lead200.returns) == 2
+    assert [round(rank_test_p(*(m.returns for m in async_curve_means[n])), 2)
+            for n in ("ch07-async-pendulum-lead8", "ch07-async-pendulum-lead200")] == [0.7, 1.0]
+    # smooth exploration: the return, and the trained actors' smoothness (full mode's five episodes)
+    pink, white = smooth_stats["pink noise"], smooth_stats["white noise (ch06-twin-q)"]
+    assert math.isclose(rank_test_p(pink.returns, white.returns), 0.4) and not pink.worst > white.best
+    assert 170 < -iqm_difference_interval(pink, white)[0] < 210  # "a cost of about 190 open"
+    if not QUICK:
+        for mine, theirs in (("pink", "white"), ("deterministic", "deterministic")):
+            for key in ("jitter", "hf"):
+                ours = [m[mine][key] for m in trained_smoothness["pink noise"].values()]
+                reference = [m[theirs][key] for m in white_measured.values()]
+                assert min(ours) < max(reference) and min(reference) < max(ours)  # the seeds overlap
+        pink_deterministic = {seed: m["deterministic"]["jitter"] for seed, m in trained_smoothness["pink noise"].items()}
+        assert pink_deterministic[0] > max(m["deterministic"]["jitter"] for m in white_measured.values())
+    # deployment: the committed benchmark
+    assert LATENCY.exists(), "the list cites benchmarks/latency.py's committed figures"
+    figures = json.loads(LATENCY.read_text())["latency"]
+    numpy_p50, act_p50, sb3_p50 = (figures[k]["p50_us"] for k in figures)
+    assert 1.3 < act_p50 / numpy_p50 < 2.0 and 12 < sb3_p50 / numpy_p50 < 25
+    assert max(f["p99_us"] for f in figures.values()) < HOPPER_DT * 1e6 / 4  # "well within" the period
+    print("every sentence of the list above holds on the committed results; pending:", sorted(PENDING))
+else:  # simulated results (the chapter's tests): the list describes the book's own, and is not checked here
+    print("not the book's own results: the list above is not checked")
+
 # ## Exercises
 #
 # `exercises/ch07_real_robot.py` has three functions to write; grade them with

@@ -255,9 +255,11 @@ def separation_everywhere(pairs) -> tuple[int, float] | None:
 
 
 def _figure(x: float) -> str:
-    """A seed statistic in a sentence: whole numbers from 100 up (returns), one decimal below (a success rate of
-    0.2% is not 'IQM 0')."""
-    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.1f}"
+    """A seed statistic in a sentence: whole numbers from 100 up (returns), one decimal down to 1, and three
+    significant digits below (a success rate of 0.2% is not 'IQM 0', nor a jitter of 0.243 'IQM 0.2')."""
+    if abs(x) >= 100:
+        return f"{x:,.0f}"
+    return f"{x:.1f}" if abs(x) >= 1 or x == 0 else f"{x:.3g}"
 
 
 def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedStatistics | None) -> str:

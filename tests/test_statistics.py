@@ -318,6 +318,8 @@ def test_the_rank_comparison_names_both_learners_and_never_calls_three_seeds_sig
     # small figures (success rates in %) keep a decimal: 0.2% is not 'IQM 0'
     rare = rank_comparison("SAC", seed_statistics([21.5, 26.6, 26.8]), "DDPG", seed_statistics([0.3, 0.1, 0.2]))
     assert "(DDPG: IQM 0.2)" in rare
+    smooth = rank_comparison("pink", seed_statistics([0.238, 0.183, 0.117]), "white", seed_statistics([0.243, 0.311, 0.305]))
+    assert "(white: IQM 0.286)" in smooth  # below 1: three significant digits, not 'IQM 0.3'
     close = rank_comparison("SAC", seed_statistics([9.0, 12.0, 8.0]), "TD3", seed_statistics([6.1, 10.6, 9.4]))
     assert "(TD3: IQM 8.7, 6.1 to 10.6;" in close
     tie = rank_comparison("SAC", seed_statistics([100.0] * 3), "TD3", seed_statistics([100.0] * 3))

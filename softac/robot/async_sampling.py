@@ -77,7 +77,8 @@ class SamplerError(RuntimeError):
 
 
 def allowed_updates(received: int, s0: int, update_ratio: float | None) -> float:
-    """Updates the learner may have done once ``received`` transitions are in: floor(ratio * (received - s0)),
+    """Updates the learner may have done once ``received`` transitions are in, eq. (update-to-data):
+    floor(ratio * (received - s0)),
     0 before s0 (random steps, or fewer transitions than a batch), unbounded for ``update_ratio=None``."""
     if received <= s0:
         return 0
@@ -511,7 +512,7 @@ class AsyncTrainer:
             reward, terminated, truncated = float(row[o + a]), bool(row[-2]), bool(row[-1])
             self.buffer.add(row[:o], row[o:o + a], reward, row[o + a + 1:2 * o + a + 1], terminated, truncated)
             version = int(self._ring_versions[i % self.ring_size])
-            if version >= 0:  # policy lag: the learner's updates now minus the weights' version that acted
+            if version >= 0:  # eq. (policy-lag): the learner's updates now minus the weights' version that acted
                 self.policy_lags[i] = self.updates - version
             self.episode_return += reward
             if terminated or truncated:

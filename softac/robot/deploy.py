@@ -54,7 +54,7 @@ def export_policy(agent, path) -> dict:
 
 class NumpyPolicy:
     """The exported deterministic policy: obs (obs_dim,) or (B, obs_dim) -> action (act_dim,) or (B, act_dim),
-    float32, in the action box. Numpy only.
+    float32, in the action box. Numpy only. Eq. (deployed-policy):
 
         h_0 = s,  h_{l+1} = relu(W_l h_l + b_l),  a = clip(centre + scale * tanh(W_L h_L + b_L), low, high)
 

@@ -38,7 +38,7 @@ def _action_centre(action_space: spaces.Box) -> np.ndarray:
 
 
 class ActionDelay(gym.Wrapper, gym.utils.RecordConstructorArgs):
-    """The action applied at step t is the one the agent chose at step t - delay.
+    """The action applied at step t is the one the agent chose at step t - delay (eq. delayed-dynamics).
 
     Models the latency between a robot's controller and its motors (computing the action, sending it over a bus,
     the motor driver's own cycle): the state the agent sees was measured before the last ``delay`` commands took
