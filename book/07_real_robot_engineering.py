@@ -101,6 +101,7 @@ from softac.sac import SAC, SACConfig
 from softac.train import Trainer
 
 QUICK = quick_mode()
+ROOT_RESULTS = Path(softac.__file__).resolve().parents[1] / "book" / "results"  # the book's own
 THOUSANDS = FuncFormatter(lambda x, _: f"{x / 1000:g}k")  # environment steps on an axis
 plan = load_plan()
 # SAC as it is on Hopper-v5, by today's code (chapter 6's twin-critic runs; their diagnostics leave training
@@ -1205,7 +1206,8 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # ### The queue's experiment: relabel and continue, against starting over
 #
 # The run plan trains SAC on Hopper-v5 for 50k steps with a buffer that keeps `x_velocity` and `reward_survive`
-# (`ch07-relabel-source`, three seeds), then continues each run for 30k steps on `softac/Hopper-speed1-v0` in two
+# (`ch07-relabel-source`, three seeds; by today's code on `ch06-twin-q`'s seeds, whose evaluations it must repeat
+# exactly, which the cell checks: keeping two more columns changes no update), then continues each run for 30k steps on `softac/Hopper-speed1-v0` in two
 # ways, every stored reward relabelled (`ch07-relabel`) or the old rewards kept (`ch07-relabel-stale`, which
 # isolates what relabelling itself adds), against 30k steps on the new task from scratch (`ch07-relabel-restart`,
 # random phase included). Against starting over, a continuation reuses the agent as well as the data: its networks,
@@ -1265,11 +1267,11 @@ assert (source_steps, new_steps, restart_config.random_steps, new_steps - restar
 
 # at 0 new steps both continuations evaluate the same policy (the source's) with the same seeds: equal rows, or they
 # did not start from the same checkpoint
-continued = [reuse_results[label][SPEED1] for label in ("relabelled continuation", "stale continuation")
-             if SPEED1 in reuse_results[label]]
-if len(continued) == 2 and all(source_steps in run_["steps"] for run_ in continued):
+continuations = [reuse_results[label][SPEED1] for label in ("relabelled continuation", "stale continuation")
+                 if SPEED1 in reuse_results[label]]
+if len(continuations) == 2 and all(source_steps in run_["steps"] for run_ in continuations):
     at_start = [dict(zip(run_["seeds"], run_["returns"][:, list(run_["steps"]).index(source_steps)]))
-                for run_ in continued]
+                for run_ in continuations]
     both = sorted(seed for seed in set(at_start[0]) & set(at_start[1])
                   if np.isfinite([arm[seed] for arm in at_start]).all())
     same = all(at_start[0][seed] == at_start[1][seed] for seed in both)
@@ -1279,6 +1281,19 @@ if len(continued) == 2 and all(source_steps in run_["steps"] for run_ in continu
           + ("equal, as one checkpoint and one evaluation must give" if same else
              "NOT equal: the two arms did not start from the same state, and their comparison mixes that in"))
     assert same, "the two continuations of a seed must start from one checkpoint"
+# the source runs are SAC on Hopper-v5 by today's code and seeds, as ch06-twin-q: keeping two info columns in the
+# buffer must leave training as it was, evaluation for evaluation wherever both evaluated
+source_runs, twin_runs = plan.results("ch07-relabel-source").get("Hopper-v5"), white_runs.get("Hopper-v5")
+if source_runs and twin_runs:
+    shared_steps = sorted(set(source_runs["steps"]) & set(twin_runs["steps"]))
+    shared_seeds = sorted(set(source_runs["seeds"]) & set(twin_runs["seeds"]))
+    columns = [[list(run_["steps"]).index(step) for step in shared_steps] for run_ in (source_runs, twin_runs)]
+    rows = [run_["returns"][[run_["seeds"].index(seed) for seed in shared_seeds]][:, c]
+            for run_, c in zip((source_runs, twin_runs), columns)]
+    same = np.array_equal(*rows, equal_nan=True)
+    print(f"ch07-relabel-source against ch06-twin-q, seeds {shared_seeds} at {len(shared_steps)} shared evaluation "
+          f"steps: {'identical' if same else 'NOT identical'}")
+    assert same or Path(plan.results_root).resolve() != ROOT_RESULTS  # simulated results may differ
 reuse_stats = {}
 for at in (5_000, new_steps):
     variants = {label: (reuse_results[label], SPEED1, offset + at) for label, (_, offset) in reuse_arms.items()}
@@ -1508,7 +1523,6 @@ else:
 # * **The real robots' hours** of the source are its own; nothing here reproduces them.
 
 # %%
-ROOT_RESULTS = Path(softac.__file__).resolve().parents[1] / "book" / "results"  # the book's own
 PENDING = {"ch07-async-hopper-lead200", "ch07-lowpass", "ch07-delay1", "ch07-delay1-history4", "ch07-relabel",
            "ch07-relabel-stale", "ch07-td3-ant"}  # what the list above calls pending
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
