@@ -1507,24 +1507,32 @@ else:
 #   high-frequency share with pink sampling overlap those of the white-trained actors with white sampling, and
 #   their deterministic policies overlap too. On a fixed actor the noise halves the jitter; what a trained actor's
 #   behaviour shows is the noise and the policy together, and these three pink-trained policies are not smoother
-#   (one of them, seed 0, is jerkier than any white-trained one). The filtered runs are pending.
+#   (one of them, seed 0, is jerkier than any white-trained one). Behind the 10 Hz filter, SAC's return (evaluated
+#   behind the filter) at 100k stays within the seed noise of white-noise SAC as well ($p = 1.00$; the interval of the
+#   IQM difference leaves a cost of about 200 open): by what three seeds can tell, SAC learned through the filter as
+#   well as without it. The filtered actors' commands have less jitter than every white-trained actor's, exploring
+#   and deterministic alike, and a lower high-frequency share when exploring (every seed each time, $p = 0.10$); their
+#   deterministic high-frequency share overlaps. The filter, not the noise, is what made the trained behaviour smooth.
 # * **Deployment**: the exported numpy policy equals the agent's deterministic action to float32 rounding. In the
 #   committed benchmark (its machine and date printed in section 3) it answers at the median about 1.6 times faster
 #   than `agent.act` and about 18 times faster than Stable-Baselines3's `predict`, and every p99 lies well within
 #   Hopper's 8 ms control period; the live latencies are this machine's at this moment.
 # * **Latency and history**: a one-step delay makes the plain observation non-Markovian, shown on two episodes that
 #   share $o_1$ and part at $o_2$; the history holds the pending command. Whether it pays on Hopper is pending.
-# * **Data reuse**: relabelled rewards equal the new environment's, exactly. Whether reusing the agent and its data
-#   pays against starting over, and what the relabelling adds to reusing them, are pending (three seeds order two
-#   arms, tentatively, only when every seed of one beats every seed of the other).
+# * **Data reuse**: relabelled rewards equal the new environment's, exactly, and the two continuations of each seed
+#   started from one state (equal evaluations at 0 new steps). On Hopper asked to run at 1 m/s, reuse is not shown to
+#   pay: at 5k and at 30k new steps the relabelled continuation's seeds overlap both the stale continuation's and
+#   those of starting over, so the claim fixed before the runs (every relabelled seed above every seed of both) is not
+#   met. All three arms stay far below what holding 1 m/s for a whole episode would earn (about 1,000): at 30k new
+#   steps their IQMs are 115, 93 and 88. In 30k steps none has learned the new task, and whether reuse pays is left
+#   to a longer continuation.
 # * **Robustness**: one SAC Ant actor's returns under each perturbation, a few episodes each: a description of that
 #   actor. The SAC-against-TD3 comparison, which bears on the source's credit to entropy maximisation without
 #   isolating it, is pending.
 # * **The real robots' hours** of the source are its own; nothing here reproduces them.
 
 # %%
-PENDING = {"ch07-async-hopper-lead200", "ch07-lowpass", "ch07-delay1", "ch07-delay1-history4", "ch07-relabel",
-           "ch07-relabel-stale", "ch07-td3-ant"}  # what the list above calls pending
+PENDING = {"ch07-async-hopper-lead200", "ch07-delay1", "ch07-delay1-history4", "ch07-td3-ant"}  # the list's pending
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
 complete = {name: experiment_state(plan, name).complete for name in CH07}
 if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own results, the list must be up to date
@@ -1554,6 +1562,23 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
                 assert min(ours) < max(reference) and min(reference) < max(ours)  # the seeds overlap
         pink_deterministic = {seed: m["deterministic"]["jitter"] for seed, m in trained_smoothness["pink noise"].items()}
         assert pink_deterministic[0] > max(m["deterministic"]["jitter"] for m in white_measured.values())
+        below_white = {}  # (kind, measure): every filtered actor below every white-trained one
+        for mine, theirs in (("white, 10 Hz filter", "white"), ("deterministic, 10 Hz filter", "deterministic")):
+            for key in ("jitter", "hf"):
+                ours = [m[mine][key] for m in trained_smoothness["10 Hz filter"].values()]
+                below_white[theirs, key] = max(ours) < min(m[theirs][key] for m in white_measured.values())
+        assert below_white == {("white", "jitter"): True, ("white", "hf"): True, ("deterministic", "jitter"): True,
+                               ("deterministic", "hf"): False}
+        filtered_hf = [m["deterministic, 10 Hz filter"]["hf"] for m in trained_smoothness["10 Hz filter"].values()]
+        assert max(filtered_hf) > min(m["deterministic"]["hf"] for m in white_measured.values())  # they overlap
+    lowpass = smooth_stats["10 Hz filter"]
+    assert math.isclose(rank_test_p(lowpass.returns, white.returns), 1.0)
+    assert 180 < -iqm_difference_interval(lowpass, white)[0] < 220  # "a cost of about 200 open"
+    # data reuse: the claim not met at either step, every arm far below 1,000
+    for at in reuse_stats:
+        assert reuse_claim(at, reuse_stats[at]).startswith(f"The claim at {at:,} new steps is not shown")
+    assert [round(reuse_stats[new_steps][label].iqm) for label in reuse_arms] == [115, 93, 88]
+    assert all(stats_.best < 200 for stats_ in reuse_stats[new_steps].values())
     # deployment: the committed benchmark
     assert LATENCY.exists(), "the list cites benchmarks/latency.py's committed figures"
     figures = json.loads(LATENCY.read_text())["latency"]
