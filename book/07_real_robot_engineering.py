@@ -376,32 +376,38 @@ for name, sync_name in async_experiments.items():
                    for k, v in m["sac_config"].items())
     for m in lagged_runs.get(env_id, {"meta": []})["meta"]:  # committed by the plan's definition, L and K included
         assert AsyncSACConfig.from_dict(m.get("config") or m["sac_config"]) == hyperparameters
-    recorded = [m["async"] for m in lagged_runs.get(env_id, {"meta": []})["meta"] if "async" in m]
+    # the lag as each finished run measured it (a partly run one may not have updated yet)
+    s0 = max(hyperparameters.random_steps, hyperparameters.batch_size - 1)
+    recorded = [m["async"] for m in lagged_runs.get(env_id, {"meta": []})["meta"] if "async" in m and m["finished"]]
     if recorded:
         max_lead, sync_every = spec["config"]["max_lead"], spec["config"]["weight_sync_every"]
-        for r in recorded:  # kappa = 1 with a bounded lead: the Trainer's updates, and every lag within its bound
-            assert r["update_ratio"] == 1.0 and r["policy_lag_max"] <= r["policy_lag_bound"] == max_lead + sync_every - 1
+        for r in recorded:  # kappa = 1 with a bounded lead: exactly the Trainer's updates, every lag within its bound
+            assert r["updates"] == step - s0 and r["policy_lag_max"] <= r["policy_lag_bound"] == max_lead + sync_every - 1
         at_cap = all(r["policy_lag_mean"] >= max_lead - 1 for r in recorded)  # less only while it gets ahead
+        updates_done = ", ".join(f"{r['updates']:,}" for r in recorded)
         print(f"measured policy lag (updates): mean {np.mean([r['policy_lag_mean'] for r in recorded]):.1f} over "
-              f"{len(recorded)} seed(s), largest {max(r['policy_lag_max'] for r in recorded)}, bound "
-              f"{recorded[0]['policy_lag_bound']}; achieved update ratio "
-              f"{', '.join(str(r['update_ratio']) for r in recorded)}; every seed's mean lag "
+              f"{len(recorded)} finished seed(s), largest {max(r['policy_lag_max'] for r in recorded)}, bound "
+              f"{recorded[0]['policy_lag_bound']}; updates {updates_done} "
+              f"(the Trainer's: {step - s0:,}); every seed's mean lag "
               f"{'at least' if at_cap else 'NOT always at least'} L - 1 = {max_lead - 1} (predicted at the cap: "
               f"about L + (K - 1)/2 = {max_lead + (sync_every - 1) / 2:g}): the sampler "
               f"{'sat at its cap, as predicted' if at_cap else 'did not always sit at its cap'}")
-        async_lags[name] = recorded
+        async_lags[name] = (recorded, at_cap)
     elif env_id in lagged_runs:
-        print("the published metadata carries no lag measurement")
+        print("no finished run's metadata carries a lag measurement yet")
     finals = [statistics_at(results[env_id], step) if env_id in results else None
               for results in (lagged_runs, synchronous_runs)]
     print(lag_reading(f"{env_id}, {label}", *finals))
     async_finals[name] = finals
     if all(env_id in results for results in (lagged_runs, synchronous_runs)):
-        assert np.array_equal(lagged_runs[env_id]["steps"], synchronous_runs[env_id]["steps"])  # the same evaluations
-        means = [curve_means(results[env_id], spec["seeds"]) for results in (lagged_runs, synchronous_runs)]
-        print("added after the runs were seen, so a second look and not a test fixed in advance: "
-              + lag_reading(f"{env_id}, {label}", *means, what="mean return over all evaluations"))
-        async_curve_means[name] = means
+        if np.array_equal(lagged_runs[env_id]["steps"], synchronous_runs[env_id]["steps"]):  # the same evaluations
+            means = [curve_means(results[env_id], spec["seeds"]) for results in (lagged_runs, synchronous_runs)]
+            print("a second look, chosen after the Pendulum runs were seen and not a test fixed in advance: "
+                  + lag_reading(f"{env_id}, {label}", *means, what="mean return over all evaluations"))
+            async_curve_means[name] = means
+        else:
+            print("the second look (mean return over all evaluations) waits until the runs have evaluated at the "
+                  "same steps as the synchronous ones")
     print()
     async_curves.setdefault(env_id, {})[f"asynchronous, {label}"] = lagged_runs
     async_curves[env_id].setdefault("synchronous", synchronous_runs)
@@ -756,10 +762,12 @@ if smoothness:
 # of white-noise SAC, which with three seeds a side can only mean that the seeds do not order the two: it fails if
 # every variant seed ends below every white seed, and that, the strongest ordering three seeds can give ($p = 0.10$),
 # would indicate a cost without establishing it. So the claim is weak by construction, and the sentences give with it
-# the difference of the IQMs and its bootstrap interval: how large a cost the seeds leave open. (This chapter first
-# read "within the seed noise" as "the variant's IQM inside the white seeds' range"; a review replaced that, before
-# the filtered runs were in, because the mean of three seeds lands outside the range of three others about a third of
-# the time when all six come from one distribution: the cell below simulates it.) Every variant seed above every white
+# the difference of the IQMs and the largest cost the seeds themselves show (the variant's worst seed against the
+# reference's best), which three seeds cannot exclude; a bootstrap interval is printed too, and with three seeds a
+# side it is narrower than it claims. (This chapter first read "within the seed noise" as "the variant's IQM inside
+# the white seeds' range"; a review replaced that after the pink-noise runs were in, whose IQM lies above that range,
+# and before the filtered runs were, because the mean of three seeds lands outside the range of three others about a
+# third of the time when all six come from one distribution: the cell below simulates it.) Every variant seed above every white
 # seed would indicate a gain, a claim of its own that the rank test has to carry. The filtered runs are evaluated
 # behind the filter, on a robot that is harder to control, so their return answers a different question (can SAC
 # learn through the filter?) and not "is the filter free". The lines below are generated from the committed numbers.
@@ -773,6 +781,8 @@ def same_learner(reference_runs: dict, variant_runs: dict, differs_in: dict) -> 
     reference_metas = [m for run_ in reference_runs.values() for m in run_["meta"]]
     for m in (m for run_ in variant_runs.values() for m in run_["meta"]):
         assert m["seed"] in {r["seed"] for r in reference_metas}
+        assert all((m["eval_every"], m["eval_episodes"]) == (r["eval_every"], r["eval_episodes"])
+                   for r in reference_metas), "evaluated differently"
         for reference in reference_metas:
             assert {**reference["sac_config"], **differs_in} == m["sac_config"], "the variant differs in more"
 
@@ -1287,6 +1297,7 @@ source_runs, twin_runs = plan.results("ch07-relabel-source").get("Hopper-v5"), w
 if source_runs and twin_runs:
     shared_steps = sorted(set(source_runs["steps"]) & set(twin_runs["steps"]))
     shared_seeds = sorted(set(source_runs["seeds"]) & set(twin_runs["seeds"]))
+    assert shared_steps and shared_seeds  # something to compare
     columns = [[list(run_["steps"]).index(step) for step in shared_steps] for run_ in (source_runs, twin_runs)]
     rows = [run_["returns"][[run_["seeds"].index(seed) for seed in shared_seeds]][:, c]
             for run_, c in zip((source_runs, twin_runs), columns)]
@@ -1466,8 +1477,11 @@ if td3_actors and ant_actors:
                   f"nominal, {walked[:, 1].mean():.1f} m ({kept(walked, 'distance')}); over {len(by_seed)} actor(s)")
             if np.all(means[:, 0] > 0):
                 kept_shares.setdefault(kind, {})[label] = seed_statistics(means[:, -1] / means[:, 0])
+            else:
+                print(f"{kind:<9} {label}: an actor's nominal return is not above 0, so its share kept is not "
+                      f"compared")
         if len(kept_shares.get(kind, {})) == 2:
-            print(f"{kind:<9} share of its own nominal return kept at the largest size, per actor: "
+            print(f"{kind:<9} share of its own nominal return kept at size {sizes_of[kind][-1]:g}, per actor: "
                   + rank_comparison("SAC", kept_shares[kind]["SAC"], "TD3", kept_shares[kind]["TD3"]))
         ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
         ax.xaxis.label.set_size(7)
@@ -1488,31 +1502,34 @@ else:
 # * **Asynchronous sampling** keeps a learner busy while a simulated robot takes 20 ms a step (plus the time to choose
 #   the action): more than one update per environment step where the synchronous loop does one, at the price of a
 #   policy lag of several updates (Experiments 1 and 2, asserted live). Through the queue, at $\kappa = 1$, every
-#   run did exactly the Trainer's updates (ratio 1.0) with every action's lag within its bound ($L + K - 1$: 8 and
-#   249), the sampler sitting at its cap. On Pendulum-v1 at 15k steps neither lead is told apart from the synchronous
-#   loop on the same seeds: $L = 8, K = 1$ overlaps ($p = 0.50$), and so does $L = 200, K = 50$ ($p = 0.70$), although
-#   its IQM is 85 lower, two of its three seeds ending below every synchronous seed; the second look, each seed's mean
-#   return over all its evaluations, overlaps for both ($p = 0.70$ and $1.00$). So a lag of a whole episode did not
-#   visibly slow learning on Pendulum, and whether it costs the final return is not resolved by three seeds. The
+#   finished run did exactly the Trainer's number of updates with every action's lag within its bound
+#   ($L + K - 1$: 8 and 249), the sampler sitting at its cap (every seed's mean lag at least $L - 1$). On Pendulum-v1
+#   at 15k steps neither lead is told apart from the synchronous loop on the same seeds: $L = 8, K = 1$ overlaps
+#   ($p = 0.50$), and so does $L = 200, K = 50$ ($p = 0.70$), although its IQM is 85 lower, two of its three seeds
+#   ending below every synchronous seed. A second look chosen after these runs were seen, each seed's mean return
+#   over all its evaluations, overlaps for both ($p = 0.70$ and $1.00$): it does not show a lag of a whole episode
+#   slowing learning on Pendulum, and whether the lag costs the final return is not resolved by three seeds. The
 #   Hopper run with the same lag is pending.
 # * **Smooth exploration**: OU and pink noise keep every step's $\varepsilon_t$ $\mathcal N(0, 1)$ (exactly by
 #   construction; measured over many chains), so the actions' per-step law at a given $(\mu, \sigma)$ is the $\pi$
 #   whose density SAC computes, while DDPG's unstandardised OU would not be; that SAC's update stays right with such
 #   a behaviour is an argument (the Markov state), not a measurement. On each of chapter 5's Hopper actors, OU and
-#   pink noise lowered the jitter and the high-frequency share of the sampled actions below white noise's, and the
-#   10 Hz filter lowered both for the commands it filtered (Experiment 4, asserted for every actor). Trained with pink
-#   noise, SAC's return at 100k stays within the seed noise of white-noise SAC by the same code ($p = 0.40$): no cost
-#   is shown, and none is established as a gain either; the IQM difference's interval leaves a cost of about 190
-#   open. The actors so trained did not explore more smoothly, in full mode's five episodes each: their jitter and
-#   high-frequency share with pink sampling overlap those of the white-trained actors with white sampling, and
-#   their deterministic policies overlap too. On a fixed actor the noise halves the jitter; what a trained actor's
-#   behaviour shows is the noise and the policy together, and these three pink-trained policies are not smoother
-#   (one of them, seed 0, is jerkier than any white-trained one). Behind the 10 Hz filter, SAC's return (evaluated
-#   behind the filter) at 100k stays within the seed noise of white-noise SAC as well ($p = 1.00$; the interval of the
-#   IQM difference leaves a cost of about 200 open): by what three seeds can tell, SAC learned through the filter as
-#   well as without it. The filtered actors' commands have less jitter than every white-trained actor's, exploring
-#   and deterministic alike, and a lower high-frequency share when exploring (every seed each time, $p = 0.10$); their
-#   deterministic high-frequency share overlaps. The filter, not the noise, is what made the trained behaviour smooth.
+#   pink noise lowered the jitter and the high-frequency share of the sampled actions below white noise's (in full
+#   mode's five episodes, to between 0.4 and 0.7 of white noise's jitter), and the 10 Hz filter lowered both for the
+#   commands it filtered (Experiment 4, asserted for every actor). Trained with pink noise, SAC's return at 100k
+#   stays within the seed noise of white-noise SAC by the same code ($p = 0.40$): no cost is shown, no gain is
+#   established, and the seeds do not exclude a cost as large as 365 (the worst pink seed against the best white
+#   one). The actors so trained are not shown to explore more smoothly (full mode's five episodes each): their
+#   jitter and high-frequency share with pink sampling overlap those of the white-trained actors with white
+#   sampling, and their deterministic policies overlap too. What a trained actor's behaviour shows is the noise and
+#   the policy together, and one of the pink-trained policies (seed 0) has more jitter, deterministic, than any
+#   white-trained one. Behind the 10 Hz filter, SAC's return (evaluated behind the filter) at 100k stays within the
+#   seed noise of white-noise SAC as well ($p = 1.00$; a cost as large as 226 is not excluded): no shortfall from
+#   learning through the filter is shown. The filtered actors' commands, as the motors receive them, have less
+#   jitter than every white-trained actor's, exploring and deterministic alike, and a lower high-frequency share when
+#   exploring (every seed each time, $p = 0.10$); their deterministic high-frequency share overlaps. Behind the
+#   filter the motors get smoother commands, by construction of the filter; what the policies would command before
+#   it was not measured.
 # * **Deployment**: the exported numpy policy equals the agent's deterministic action to float32 rounding. In the
 #   committed benchmark (its machine and date printed in section 3) it answers at the median about 1.6 times faster
 #   than `agent.act` and about 18 times faster than Stable-Baselines3's `predict`, and every p99 lies well within
@@ -1520,8 +1537,8 @@ else:
 # * **Latency and history**: a one-step delay makes the plain observation non-Markovian, shown on two episodes that
 #   share $o_1$ and part at $o_2$; the history holds the pending command. Whether it pays on Hopper is pending.
 # * **Data reuse**: relabelled rewards equal the new environment's, exactly, and the two continuations of each seed
-#   started from one state (equal evaluations at 0 new steps). On Hopper asked to run at 1 m/s, reuse is not shown to
-#   pay: at 5k and at 30k new steps the relabelled continuation's seeds overlap both the stale continuation's and
+#   evaluated the same policy at 0 new steps (equal evaluations). On Hopper asked to run at 1 m/s, reuse is not shown
+#   to pay: at 5k and at 30k new steps the relabelled continuation's seeds overlap both the stale continuation's and
 #   those of starting over, so the claim fixed before the runs (every relabelled seed above every seed of both) is not
 #   met. All three arms stay far below what holding 1 m/s for a whole episode would earn (about 1,000): at 30k new
 #   steps their IQMs are 115, 93 and 88. In 30k steps none has learned the new task, and whether reuse pays is left
@@ -1532,6 +1549,11 @@ else:
 # * **The real robots' hours** of the source are its own; nothing here reproduces them.
 
 # %%
+def seeds_overlap(a, b) -> bool:
+    """Neither set of per-seed values lies wholly above the other."""
+    return min(a) <= max(b) and min(b) <= max(a)
+
+
 PENDING = {"ch07-async-hopper-lead200", "ch07-delay1", "ch07-delay1-history4", "ch07-td3-ant"}  # the list's pending
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
 complete = {name: experiment_state(plan, name).complete for name in CH07}
@@ -1540,9 +1562,10 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     finished_since = sorted(name for name in PENDING if complete[name])
     if finished_since:  # committing a finished run must not break the book; the next edit of the list states it
         print(f"complete since the list above was written, its finding not yet stated there: {finished_since}")
-    # asynchronous sampling, Pendulum
+    # asynchronous sampling, Pendulum: updates, lags and the cap were asserted per run in section 1
     for name in ("ch07-async-pendulum-lead8", "ch07-async-pendulum-lead200"):
-        assert all(r["update_ratio"] == 1.0 and r["policy_lag_max"] <= r["policy_lag_bound"] for r in async_lags[name])
+        recorded, at_cap = async_lags[name]
+        assert len(recorded) == 3 and at_cap
     (lead8, sync8), (lead200, sync200) = (async_finals[n] for n in ("ch07-async-pendulum-lead8",
                                                                      "ch07-async-pendulum-lead200"))
     assert math.isclose(rank_test_p(lead8.returns, sync8.returns), 0.5)
@@ -1550,45 +1573,53 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     assert round(sync200.iqm - lead200.iqm) == 85 and sum(r < sync200.worst for r in lead200.returns) == 2
     assert [round(rank_test_p(*(m.returns for m in async_curve_means[n])), 2)
             for n in ("ch07-async-pendulum-lead8", "ch07-async-pendulum-lead200")] == [0.7, 1.0]
-    # smooth exploration: the return, and the trained actors' smoothness (full mode's five episodes)
+    # smooth exploration: the returns
     pink, white = smooth_stats["pink noise"], smooth_stats["white noise (ch06-twin-q)"]
-    assert math.isclose(rank_test_p(pink.returns, white.returns), 0.4) and not pink.worst > white.best
-    assert 170 < -iqm_difference_interval(pink, white)[0] < 210  # "a cost of about 190 open"
-    if not QUICK:
+    lowpass = smooth_stats["10 Hz filter"]
+    assert math.isclose(rank_test_p(pink.returns, white.returns), 0.4) and seeds_overlap(pink.returns, white.returns)
+    assert math.isclose(rank_test_p(lowpass.returns, white.returns), 1.0)
+    assert seeds_overlap(lowpass.returns, white.returns)
+    assert (round(white.best - pink.worst), round(white.best - lowpass.worst)) == (365, 226)
+    if not QUICK:  # the smoothness figures of full mode's five episodes (quick mode's single episode differs)
+        for seed, rows in smoothness.items():  # chapter 5's actors: OU and pink against white
+            jitter = {kind: np.mean([r["jitter"] for r in rows[kind]]) for kind in ("white", "OU", "pink")}
+            assert all(0.35 < jitter[kind] / jitter["white"] < 0.75 for kind in ("OU", "pink")), (seed, jitter)
         for mine, theirs in (("pink", "white"), ("deterministic", "deterministic")):
             for key in ("jitter", "hf"):
-                ours = [m[mine][key] for m in trained_smoothness["pink noise"].values()]
-                reference = [m[theirs][key] for m in white_measured.values()]
-                assert min(ours) < max(reference) and min(reference) < max(ours)  # the seeds overlap
+                assert seeds_overlap([m[mine][key] for m in trained_smoothness["pink noise"].values()],
+                                     [m[theirs][key] for m in white_measured.values()])
         pink_deterministic = {seed: m["deterministic"]["jitter"] for seed, m in trained_smoothness["pink noise"].items()}
         assert pink_deterministic[0] > max(m["deterministic"]["jitter"] for m in white_measured.values())
         below_white = {}  # (kind, measure): every filtered actor below every white-trained one
         for mine, theirs in (("white, 10 Hz filter", "white"), ("deterministic, 10 Hz filter", "deterministic")):
             for key in ("jitter", "hf"):
                 ours = [m[mine][key] for m in trained_smoothness["10 Hz filter"].values()]
-                below_white[theirs, key] = max(ours) < min(m[theirs][key] for m in white_measured.values())
+                reference = [m[theirs][key] for m in white_measured.values()]
+                below_white[theirs, key] = max(ours) < min(reference)
+                assert below_white[theirs, key] or seeds_overlap(ours, reference)
         assert below_white == {("white", "jitter"): True, ("white", "hf"): True, ("deterministic", "jitter"): True,
                                ("deterministic", "hf"): False}
-        filtered_hf = [m["deterministic, 10 Hz filter"]["hf"] for m in trained_smoothness["10 Hz filter"].values()]
-        assert max(filtered_hf) > min(m["deterministic"]["hf"] for m in white_measured.values())  # they overlap
-    lowpass = smooth_stats["10 Hz filter"]
-    assert math.isclose(rank_test_p(lowpass.returns, white.returns), 1.0)
-    assert 180 < -iqm_difference_interval(lowpass, white)[0] < 220  # "a cost of about 200 open"
-    # data reuse: the claim not met at either step, every arm far below 1,000
+    # data reuse: the claim not met at either step, the relabelled seeds overlapping both other arms
     for at in reuse_stats:
-        assert reuse_claim(at, reuse_stats[at]).startswith(f"The claim at {at:,} new steps is not shown")
+        ours = reuse_stats[at]["relabelled continuation"].returns
+        assert all(seeds_overlap(ours, reuse_stats[at][other].returns)
+                   for other in ("stale continuation", "fresh start"))
+        assert all(stats_.best < 200 for stats_ in reuse_stats[at].values())  # far below about 1,000
     assert [round(reuse_stats[new_steps][label].iqm) for label in reuse_arms] == [115, 93, 88]
-    assert all(stats_.best < 200 for stats_ in reuse_stats[new_steps].values())
     # deployment: the committed benchmark
     assert LATENCY.exists(), "the list cites benchmarks/latency.py's committed figures"
     figures = json.loads(LATENCY.read_text())["latency"]
-    numpy_p50, act_p50, sb3_p50 = (figures[k]["p50_us"] for k in figures)
-    assert 1.3 < act_p50 / numpy_p50 < 2.0 and 12 < sb3_p50 / numpy_p50 < 25
+    numpy_p50, act_p50, sb3_p50 = (figures[name]["p50_us"] for name in (
+        "NumpyPolicy (deploy)", "SAC.act(deterministic=True)", "SB3 predict(deterministic=True)"))
+    assert 1.3 < act_p50 / numpy_p50 < 2.0 and 12 < sb3_p50 / numpy_p50 < 25  # "about 1.6" and "about 18"
     assert max(f["p99_us"] for f in figures.values()) < HOPPER_DT * 1e6 / 4  # "well within" the period
-    print("every sentence of the list above holds on the committed results; pending:", sorted(PENDING))
+    print("every sentence of the list above holds on the committed results"
+          + ("" if not QUICK else " (the smoothness figures of full mode not checked: quick mode)")
+          + "; pending: " + ", ".join(sorted(PENDING)))
 else:  # simulated results (the chapter's tests): the list describes the book's own, and is not checked here
     print("not the book's own results: the list above is not checked")
 
+# %% [markdown]
 # ## Exercises
 #
 # `exercises/ch07_real_robot.py` has three functions to write; grade them with

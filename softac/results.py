@@ -257,9 +257,11 @@ def separation_everywhere(pairs) -> tuple[int, float] | None:
 def _figure(x: float) -> str:
     """A seed statistic in a sentence: whole numbers from 100 up (returns), one decimal down to 1, and three
     significant digits below (a success rate of 0.2% is not 'IQM 0', nor a jitter of 0.243 'IQM 0.2')."""
-    if abs(x) >= 100:
+    if abs(round(x)) >= 100:
         return f"{x:,.0f}"
-    return f"{x:.1f}" if abs(x) >= 1 or x == 0 else f"{x:.3g}"
+    if abs(round(x, 1)) >= 1 or x == 0:
+        return f"{x:.1f}"
+    return f"{x:.3g}" if abs(x) >= 0.001 else f"{x:.1e}"
 
 
 def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedStatistics | None) -> str:
@@ -801,8 +803,10 @@ def variant_table(variants: dict[str, tuple[dict, str, int]]) -> str:
 def iqm_difference_interval(a: SeedStatistics, b: SeedStatistics, confidence: float = CONFIDENCE,
                             n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> tuple[float, float]:
     """Percentile-bootstrap interval for IQM(a) - IQM(b), resampling each side's seeds with replacement on its own
-    (two independent sets of runs). Needs two seeds a side. With three seeds a side it spans nearly the difference
-    between a's worst and b's best up to a's best and b's worst: it says how large a difference the seeds leave open."""
+    (two independent sets of runs). Needs two seeds a side. With three seeds a side it is anti-conservative: for
+    normal seeds a simulation puts its coverage of the true difference near 80%, not the nominal 95%, and it lies well
+    inside the seeds' own extremes (a's worst minus b's best, a's best minus b's worst), which both resamples reach
+    together only once in 729 draws. It describes the spread; it excludes nothing."""
     if a.n_seeds < 2 or b.n_seeds < 2:
         raise ValueError(f"a bootstrap interval needs at least 2 seeds a side, got {a.n_seeds} and {b.n_seeds}")
     rng = np.random.default_rng(seed)
@@ -812,12 +816,19 @@ def iqm_difference_interval(a: SeedStatistics, b: SeedStatistics, confidence: fl
     return float(low), float(high)
 
 
+def _signed(x: float) -> str:
+    """A difference in a sentence: ``_figure`` with its sign, never '-0'."""
+    text = _figure(abs(x))
+    return text if text.strip("0.,") == "" else ("+" if x > 0 else "-") + text
+
+
 def against_reference(name: str, stats: SeedStatistics | None, reference_name: str,
                       reference: SeedStatistics | None) -> str:
     """Whether a variant's return is shown to differ from a reference's, generated from the numbers: the IQM
-    difference with its bootstrap interval (``iqm_difference_interval``: how large a cost the seeds leave open), then
+    difference, the span of the seeds' own differences and the bootstrap interval (``iqm_difference_interval``), then
     ``rank_comparison``'s sentence, which is the criterion: the variant "stays within the seed noise" of the
-    reference unless every seed of one lies above every seed of the other. Where the variant's IQM lies against the
+    reference unless every seed of one lies above every seed of the other, and such an ordering is a difference only
+    where the rank test's p is at most 0.05 (never with three seeds a side). Where the variant's IQM lies against the
     reference's range is not a criterion: with three seeds a side, a mean of three lands outside the other three's
     range about a third of the time when both come from one distribution."""
     if stats is None or reference is None:
@@ -827,15 +838,23 @@ def against_reference(name: str, stats: SeedStatistics | None, reference_name: s
         return (f"With {stats.n_seeds} {name} and {reference.n_seeds} {reference_name} seed(s), {name} is not "
                 f"compared with {reference_name} yet: a rank test needs two seeds on each side.")
     low, high = iqm_difference_interval(stats, reference)
-    text = (f"{name} minus {reference_name}: IQM {stats.iqm - reference.iqm:+,.0f} [{low:+,.0f}, {high:+,.0f}] "
-            f"({CONFIDENCE:.0%} bootstrap over both sets of seeds). ")
+    worst_case = reference.best - stats.worst  # the largest cost the seeds show: the variant's worst, the best reference
+    text = (f"{name} minus {reference_name}: IQM {_signed(stats.iqm - reference.iqm)}; seed against seed from "
+            f"{_signed(stats.worst - reference.best)} to {_signed(stats.best - reference.worst)}; a percentile "
+            f"bootstrap gives [{_signed(low)}, {_signed(high)}] (nominally {CONFIDENCE:.0%}; with so few seeds it "
+            f"covers the true difference less often, about 80% at three normal seeds a side). ")
     text += rank_comparison(name, stats, reference_name, reference) + " "
+    p = rank_test_p(stats.returns, reference.returns)
+    strength = "a difference at 5%" if p <= 0.05 else "indicated, not established"
     if stats.best < reference.worst:
-        return text + (f"Verdict: a cost is indicated ({name} below every {reference_name} seed), not established.")
+        return text + f"Verdict: a cost, {strength} (every {name} seed below every {reference_name} seed)."
     if stats.worst > reference.best:
-        return text + (f"Verdict: no cost; {name}'s seeds all lie above, a gain indicated, not established.")
-    return text + (f"Verdict: within the seed noise of {reference_name}; no cost is shown, and one as large as "
-                   f"{max(0.0, -low):,.0f} is not ruled out by these seeds.")
+        return text + f"Verdict: no cost; a gain, {strength} (every {name} seed above every {reference_name} seed)."
+    if worst_case <= 0:
+        return text + f"Verdict: within the seed noise of {reference_name}; no seed shows a cost."
+    return text + (f"Verdict: within the seed noise of {reference_name}; no cost is shown, and these seeds do not "
+                   f"exclude one as large as {_figure(worst_case)} (the worst {name} seed against the best "
+                   f"{reference_name} seed).")
 
 
 def history_verdict(plain: SeedStatistics | None, stacked: SeedStatistics | None,
@@ -845,7 +864,7 @@ def history_verdict(plain: SeedStatistics | None, stacked: SeedStatistics | None
     k-step history (``stacked``), whichever way it goes: which the seeds favour (``rank_comparison``), what each
     outcome is consistent with, and, with ``undelayed`` (the robot without the delay), whether the seeds show that
     the delay cost either learner. Generated from the numbers, so that it stays true of whatever is committed; with
-    fewer than two seeds on either side it reads nothing."""
+    fewer than two seeds on either side it reads nothing. Its explanations are for a delay of one step."""
     if plain is None or stacked is None:
         missing = [name for name, stats in (("plain", plain), ("history", stacked)) if stats is None]
         return (f"The delayed runs are not compared yet ({' and '.join(missing)}: no seed at this step), and nothing "
@@ -855,12 +874,14 @@ def history_verdict(plain: SeedStatistics | None, stacked: SeedStatistics | None
                 f"seed(s) at this step: a rank test needs two a side), and nothing is read from them.")
     widths = f"{k * (obs_dim + act_dim)} numbers in place of {obs_dim}"
     text = rank_comparison("history", stacked, "plain", plain) + " "
+    strength = ("a difference at 5%" if rank_test_p(stacked.returns, plain.returns) <= 0.05
+                else "an ordering, not established")
     if stacked.worst > plain.best:
-        text += (f"Read: these seeds point to the history (an ordering, not established): consistent with the "
+        text += (f"Read: these seeds point to the history ({strength}): consistent with the "
                  f"pending action, which the plain observation lacks, costing that learner more than the wider input "
                  f"({widths}) cost the history's.")
     elif plain.worst > stacked.best:
-        text += (f"Read: these seeds point to the plain observation (an ordering, not established), although the "
+        text += (f"Read: these seeds point to the plain observation ({strength}), although the "
                  f"delay makes it non-Markovian. The pending action was chosen from the previous observation, one "
                  f"step ({control_period_ms:g} ms) older than the current one, so its deterministic part is nearly a "
                  f"function of what the plain learner sees and only its exploration noise is hidden, while the "

@@ -75,6 +75,7 @@ def publish_made_up_run(plan: runs.Plan, experiment: str, seed: int, steps_done:
     config = runs.ALGORITHMS[run.algo].config_class().from_dict(run.overrides)
     meta = {"env_id": run.env_id, "seed": seed, "algo": run.algo, "run": run.key, "steps_target": item.steps,
             "steps_done": steps_done, "finished": steps_done >= item.steps, **config_entry(config),
+            "eval_every": run.eval_every, "eval_episodes": run.eval_episodes,
             "softac_version": "0", "torch": "0", "cpu": "made up", "env_steps_per_s": 100.0,
             "wall_time_s": steps_done / 100, "cpu_time_s": steps_done / 100, "resume": "exact",
             "command": "made up for a test"}

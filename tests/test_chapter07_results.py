@@ -69,23 +69,36 @@ def test_the_variant_table_gives_each_variant_on_its_own_environment_or_not_run_
 def test_against_reference_reads_the_seeds_ordering_and_gives_the_difference_interval():
     white = stats(700.0, 1200.0, 1600.0)
     overlapping = against_reference("pink", stats(900.0, 1000.0, 1300.0), "white", white)
-    assert "pink minus white: IQM -100 [" in overlapping  # 1066.7 - 1166.7
-    assert "overlap" in overlapping and "Verdict: within the seed noise of white; no cost is shown" in overlapping
+    assert "pink minus white: IQM -100; seed against seed from -700 to +600" in overlapping  # 1066.7 - 1166.7
     low, high = iqm_difference_interval(stats(900.0, 1000.0, 1300.0), white)
-    assert 900.0 - 1600.0 <= low < -100.0 < high <= 1300.0 - 700.0  # inside the extreme resamples, around the gap
-    assert f"one as large as {-low:,.0f} is not ruled out" in overlapping
+    assert -700.0 < low < -100.0 < high < 600.0  # inside the seeds' own extremes
+    assert f"a percentile bootstrap gives [{low:+,.0f}, {high:+,.0f}]" in overlapping
+    assert "overlap" in overlapping and "Verdict: within the seed noise of white; no cost is shown" in overlapping
+    assert "do not exclude one as large as 700 (the worst pink seed against the best white seed)" in overlapping
     below = against_reference("filter", stats(100.0, 200.0, 300.0), "white", white)
     assert "Every white seed ended above every filter seed" in below and "p = 0.10" in below
-    assert "Verdict: a cost is indicated" in below and "not established" in below
+    assert "Verdict: a cost, indicated, not established" in below
     above = against_reference("pink", stats(2000.0, 2100.0, 2200.0), "white", white)
-    assert "Verdict: no cost; pink's seeds all lie above" in above
+    assert "Verdict: no cost; a gain, indicated, not established" in above
     # an IQM outside the reference's range is no verdict by itself: here the seeds overlap
     outside = against_reference("pink", stats(474.0, 2667.0, 3140.0), "white", stats(410.0, 782.0, 838.0))
-    assert "Verdict: within the seed noise" in outside and "p = 0.40" in outside
+    assert "Verdict: within the seed noise" in outside and "p = 0.40" in outside and "as large as 364" in outside
     assert against_reference("pink", None, "white", white) == ("pink: no seed at this step yet, so pink is not "
                                                                 "compared with white.")
     one_seed = against_reference("filter", stats(100.0), "white", white)
     assert "not compared with white yet" in one_seed and "Verdict" not in one_seed
+
+
+def test_against_reference_with_more_seeds_an_interval_above_zero_and_ties():
+    four = against_reference("filter", stats(1.0, 2.0, 3.0, 4.0), "white", stats(5.0, 6.0, 7.0, 8.0))
+    assert "p = 0.029" in four and "Verdict: a cost, a difference at 5%" in four  # the verdict follows p
+    # the bootstrap interval above 0 while the seeds overlap: no cost shown, the worst seed's shortfall named
+    lifted = against_reference("a", stats(10.0, 11.0, 100.0), "b", stats(0.0, 1.0, 10.5))
+    assert iqm_difference_interval(stats(10.0, 11.0, 100.0), stats(0.0, 1.0, 10.5))[0] > 0
+    assert "as large as 0.5 (the worst a seed against the best b seed)" in lifted
+    tied = against_reference("a", stats(5.0, 5.0, 5.0), "b", stats(5.0, 5.0, 5.0))
+    assert "IQM 0.0;" in tied and "a tie" in tied and "Verdict: within the seed noise of b; no seed shows a cost" in tied
+    assert "-0" not in tied
 
 
 def test_the_difference_interval_resamples_each_side_and_needs_two_seeds():
@@ -153,7 +166,7 @@ def test_the_chapter_compares_and_measures_what_has_been_committed(monkeypatch, 
     text = run_chapter(CHAPTER, monkeypatch, root)
     assert "ch07-pink-noise: complete, Hopper-v5 seeds [0, 1, 2] at 100,000 steps" in text
     assert "ch07-lowpass: partly run" in text and "seed 0 at 40,000" in text
-    assert "pink noise minus white noise: IQM -167 [" in text and "Verdict: within the seed noise of white noise" in text
+    assert "pink noise minus white noise: IQM -167;" in text and "Verdict: within the seed noise of white noise" in text
     assert "Against SAC without the delay (IQM 1,267" in text  # the same reference, undelayed
     assert "Every undelayed seed ended above every plain seed" in text
     assert "10 Hz filter: no seed at this step yet" in text
@@ -223,11 +236,27 @@ def test_the_chapter_reads_the_asynchronous_runs_against_the_synchronous_seeds_t
         meta = json.loads(path.read_text())
         meta["sac_config"]["fused_update"] = False
         path.write_text(json.dumps(meta))
+    def with_lag(experiment: str, env_file: str, seed: int, measured: dict):
+        path = plan.results_root / experiment.replace("-", "_") / f"{env_file}_seed{seed}.json"
+        meta = json.loads(path.read_text())
+        meta["async"] = measured
+        path.write_text(json.dumps(meta))
+
     for seed, value in enumerate([-145.0, -155.0, -150.0]):  # inside the synchronous seeds' range: overlap
         _publish_flat(plan, "ch07-async-pendulum-lead8", seed, 2500, 15_000, value)
+        with_lag("ch07-async-pendulum-lead8", "Pendulum-v1", seed, {  # 15,000 steps less 5,000 random ones
+            "policy_lag_mean": 8.0, "policy_lag_max": 8, "policy_lag_bound": 8, "updates": 10_000, "update_ratio": 1.0})
     for seed, value in enumerate([-400.0, -420.0, -410.0]):  # every seed below every synchronous one
         _publish_flat(plan, "ch07-async-pendulum-lead200", seed, 2500, 15_000, value)
+    for seed, value in enumerate([700.0, 800.0, 900.0]):  # the Hopper reference, complete
+        publish(plan, "ch06-twin-q", seed, BUDGET, value)
+    publish(plan, "ch07-async-hopper-lead200", 0, 10_000, 100.0)  # partly run: nothing learned from yet at 5,000
+    with_lag("ch07-async-hopper-lead200", "Hopper-v5", 0, {
+        "policy_lag_mean": None, "policy_lag_max": None, "policy_lag_bound": 249, "updates": 0, "update_ratio": None})
     text = run_chapter(CHAPTER, monkeypatch, _results_with_chapter5(plan))
+    assert "updates 10,000, 10,000, 10,000 (the Trainer's: 10,000)" in text and "sat at its cap, as predicted" in text
+    assert "no finished run's metadata carries a lag measurement yet" in text  # the partly run Hopper
+    assert "the second look (mean return over all evaluations) waits until" in text
     lines = text.splitlines()
     synchronous = [line for line in lines if line.startswith("synchronous (ch04-pendulum-15k, seeds [0, 1, 2])")]
     assert len(synchronous) == 2 and all(" 3 " in line and "-150" in line for line in synchronous)  # seeds 0-2 only
@@ -235,7 +264,7 @@ def test_the_chapter_reads_the_asynchronous_runs_against_the_synchronous_seeds_t
     assert "The seeds overlap: they do not order the two loops, and the IQM gap of +0 is not resolved" in lead8
     lead200 = next(line for line in lines if line.startswith("Pendulum-v1, L = 200, K = 50:"))
     assert "Every asynchronous seed ended below every synchronous one" in lead200 and "p = 0.10" in lead200
-    second_look = [line for line in lines if line.startswith("added after the runs were seen")]
+    second_look = [line for line in lines if line.startswith("a second look, chosen after the Pendulum runs")]
     assert len(second_look) == 2 and "mean return over all evaluations IQM -410" in second_look[1]  # flat rows
     assert "Every asynchronous seed ended below every synchronous one" in second_look[1]
     hopper = next(line for line in lines if line.startswith("Hopper-v5, L = 200, K = 50:"))
