@@ -513,9 +513,14 @@ def test_rerun_cost_without_a_finished_run_of_the_configuration_is_an_estimate_a
 def test_the_iqm_difference_interval_covers_far_less_than_95_percent_at_three_seeds_a_side():
     """The coverage against_reference quotes ("about 80% at three normal seeds a side"): 400 simulated pairs of
     three N(0, 1) seeds each, true difference 0; the binomial standard error of the estimate is about 2%."""
-    from softac.results import iqm_difference_interval
+    from softac.results import SeedStatistics, iqm_difference_interval
+
+    def seeds(values) -> SeedStatistics:  # only the returns matter here; skip seed_statistics' own bootstrap
+        return SeedStatistics(tuple(values), float(np.median(values)), float(np.mean(values)), float(min(values)),
+                              float(max(values)), None)
+
     rng = np.random.default_rng(3)
     covered = [low <= 0.0 <= high for low, high in (
-        iqm_difference_interval(seed_statistics(rng.standard_normal(3)), seed_statistics(rng.standard_normal(3)),
-                                n_resamples=1000, seed=trial) for trial in range(400))]
+        iqm_difference_interval(seeds(rng.standard_normal(3)), seeds(rng.standard_normal(3)), n_resamples=2000,
+                                seed=trial) for trial in range(400))]
     assert 0.72 < np.mean(covered) < 0.88
