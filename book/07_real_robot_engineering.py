@@ -56,8 +56,8 @@
 # |---|---|---|---|
 # | sampling and training in parallel | a sampler process and a learner, weights and transitions in shared memory | `softac.robot.async_sampling` | steps/s, updates/s, policy lag; a simulated 20 ms control period; learning against the synchronous loop at equal steps, 3 seeds from the queue |
 # | stop / resume | the run queue's exact checkpoints | `softac.checkpoint`, `softac.runs` | (chapter 5: every long run here goes through it) |
-# | smooth exploration | OU and pink noise inside the reparameterisation; a low-pass action filter | `softac.robot.noise`, `softac.robot.wrappers` | jitter and high-frequency share, live; returns over 3 seeds from the queue |
-# | fast inference | a weights-only file and a numpy forward pass | `softac.robot.deploy` | equality with the agent; batch-1 latency, live |
+# | smooth exploration | OU and pink noise inside the reparameterisation; a low-pass action filter | `softac.robot.noise`, `softac.robot.wrappers` | jitter and high-frequency share, live; returns over 3 seeds from the queue, and the trained actors' smoothness |
+# | fast inference | a weights-only file and a numpy forward pass | `softac.robot.deploy` | equality with the agent; batch-1 latency, live, and the committed benchmark beside SB3's `predict` |
 # | history against latency | an action delay and an observation-action history | `softac.robot.wrappers` | the non-Markov effect, live; delayed Hopper with and without history, from the queue |
 # | reusing data after the reward changes | relabelling the replay buffer | `softac.robot.relabel`, the queue's `start_from` | relabelled rewards equal the new reward's, live; relabel-and-continue against a stale continuation and a fresh start at equal new steps, 3 seeds from the queue |
 # | robustness without more learning | pushes, friction, mass, rough terrain on Ant-v5 | `softac.robot.perturb` | chapter 5's SAC Ant under each, live; SAC against TD3 from the queue |
