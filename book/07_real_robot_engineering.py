@@ -93,7 +93,7 @@ from softac.envs import make_env
 from softac.plotting import plot_learning_curves
 from softac.results import (SeedStatistics, against_reference, experiment_state, exported_actors, history_verdict,
                             iqm_cell, iqm_difference_interval, rank_comparison, rank_test_p, seed_statistics,
-                            statistics_at, variant_table)
+                            separation_everywhere, statistics_at, variant_table)
 from softac.robot import deploy, metrics, noise, perturb, relabel, wrappers
 from softac.robot.async_sampling import AsyncSACConfig, AsyncTrainer, SimulatedControlPeriod, allowed_updates
 from softac.runs import load_plan
@@ -1550,8 +1550,8 @@ else:
 
 # %%
 def seeds_overlap(a, b) -> bool:
-    """Neither set of per-seed values lies wholly above the other."""
-    return min(a) <= max(b) and min(b) <= max(a)
+    """Neither set of per-seed values lies wholly above the other (ties count as overlap)."""
+    return separation_everywhere([(a, b)]) is None
 
 
 PENDING = {"ch07-async-hopper-lead200", "ch07-delay1", "ch07-delay1-history4", "ch07-td3-ant"}  # the list's pending
