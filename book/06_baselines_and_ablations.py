@@ -974,7 +974,7 @@ for label, rows in bias_rows.items():
     print(f"{label:<26} {by_column['bias'].n_seeds:>5} " + " ".join(f"{by_column[c].iqm:>16,.1f}" for c in
           ("q_estimate", "soft_mc_return", "mc_return")) + f" {iqm_cell(by_column['bias'], digits=1):>26}")
 print("\n" + rank_comparison("two critics (min)", bias_stats["two critics (min)"], "one critic",
-                             bias_stats["one critic"]).replace("ended above", "had a bias above"))
+                             bias_stats["one critic"], above="had a bias above"))
 LATE = (80_000, 100_000)  # one evaluation's bias is noisy (it can swing by tens between two): its sign over five
 for label, rows in bias_rows.items():
     table = column_by_seed(rows, "bias", "Hopper-v5")

@@ -885,7 +885,8 @@ for label, (name, kind, deterministic) in trained_smooth.items():
             ours = seed_statistics([m[mine][key] for m in trained.values()])
             reference = seed_statistics([m[theirs][key] for m in white_measured.values()])
             print(f"{label} against white-noise SAC, {what}, {key_label}: "
-                  + rank_comparison(f"{label} ({mine})", ours, f"white-noise SAC ({theirs})", reference))
+                  + rank_comparison(f"{label} ({mine})", ours, f"white-noise SAC ({theirs})", reference,
+                                   above="lay above"))
 
 # %% [markdown]
 # ## 3. Low-latency inference
@@ -1482,7 +1483,8 @@ if td3_actors and ant_actors:
                       f"compared")
         if len(kept_shares.get(kind, {})) == 2:
             print(f"{kind:<9} share of its own nominal return kept at size {sizes_of[kind][-1]:g}, per actor: "
-                  + rank_comparison("SAC", kept_shares[kind]["SAC"], "TD3", kept_shares[kind]["TD3"]))
+                  + rank_comparison("SAC", kept_shares[kind]["SAC"], "TD3", kept_shares[kind]["TD3"],
+                                    above="kept more than"))
         ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
         ax.xaxis.label.set_size(7)
     axes[0].set_ylabel("return")

@@ -264,11 +264,13 @@ def _figure(x: float) -> str:
     return f"{x:.3g}" if abs(x) >= 0.001 else f"{x:.1e}"
 
 
-def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedStatistics | None) -> str:
+def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedStatistics | None,
+                    above: str = "ended above") -> str:
     """Whether the seeds of two learners at one step order them, in one or two sentences: an exact two-sided
     Mann-Whitney rank test over the seeds (how surprising the ordering would be if both came from one
     distribution). With three seeds each its smallest p-value is 2 / C(6, 3) = 0.10: even complete separation is
-    not significant at 5%, and the sentence says so."""
+    not significant at 5%, and the sentence says so. ``above`` is the verb of a separation ("ended above" a final
+    return; "lay above" for a measure such as jitter)."""
     if a is None or b is None:
         missing = [name for name, stats in ((name_a, a), (name_b, b)) if stats is None]
         return (f"{' and '.join(missing)} {'has' if len(missing) == 1 else 'have'} no seed at this step yet: the two "
@@ -281,7 +283,7 @@ def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedS
     p = rank_test_p(a.returns, b.returns)
     if a.worst > b.best or b.worst > a.best:
         higher, lower = (name_a, name_b) if a.worst > b.best else (name_b, name_a)
-        text = f"Every {higher} seed ended above every {lower} seed ({name_b}: IQM {_figure(b.iqm)}), "
+        text = f"Every {higher} seed {above} every {lower} seed ({name_b}: IQM {_figure(b.iqm)}), "
         if p > 0.05:
             return text + (f"yet the exact two-sided Mann-Whitney test over {a.n_seeds} and {b.n_seeds} seeds gives "
                            f"p = {p:.2f}: complete separation is the strongest evidence so few seeds can give, and it "

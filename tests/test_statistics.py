@@ -310,6 +310,8 @@ def test_the_rank_comparison_names_both_learners_and_never_calls_three_seeds_sig
     assert apart.startswith("Every SAC seed ended above every TD3 seed") and "p = 0.10" in apart
     assert "not significant at 5%" in apart
     assert rank_comparison("TD3", td3, "SAC", sac).startswith("Every SAC seed ended above every TD3 seed")
+    jitter = rank_comparison("filtered", td3, "white", sac, above="lay above")  # a measure, not a final return
+    assert jitter.startswith("Every white seed lay above every filtered seed")
     mixed = rank_comparison("SAC", sac, "DDPG", seed_statistics([-155.0, -400.0, -140.0]))
     assert "SAC's and DDPG's seeds overlap" in mixed and "do not order the two" in mixed
     assert rank_comparison("SAC", sac, "PPO", None) == "PPO has no seed at this step yet: the two are not compared."
