@@ -33,7 +33,7 @@ import torch
 
 from softac.baselines import load_policy
 from softac.robot.deploy import NumpyPolicy, export_policy
-from softac.robot.perturb import PERTURBATIONS, perturbed_env, robustness_curve
+from softac.robot.perturb import PERTURBATIONS, SWEEP_FIELDS, perturbed_env, robustness_curve
 
 DEFAULT_ACTORS = sorted(Path("book/results/mujoco").glob("Ant-v5_seed*_actor.pt"))
 
@@ -145,7 +145,7 @@ def main():
     print_tables(rows)
     args.csv.parent.mkdir(parents=True, exist_ok=True)
     with args.csv.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(f, fieldnames=SWEEP_FIELDS)  # softac.robot.perturb.read_sweep reads it
         writer.writeheader()
         writer.writerows(rows)
     plot(rows, args.png, args.episodes)

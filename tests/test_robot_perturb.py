@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from softac.robot.perturb import (PERTURBATIONS, RandomPush, ScaledFriction, ScaledMass, perturbed_env,
+from softac.robot.perturb import (PERTURBATIONS, SWEEP_FIELDS, RandomPush, ScaledFriction, ScaledMass, perturbed_env, read_sweep,
                                   robustness_curve, rough_terrain)
 
 
@@ -162,3 +162,52 @@ def test_bad_perturbations_are_clear_errors():
         ScaledFriction(gym.make("Pendulum-v1"), scale=0.5)
     with pytest.raises(ValueError, match="episodes"):
         robustness_curve(lambda obs: obs, partial(perturbed_env, "mass"), [0.0], episodes=0)
+
+
+def _sweep_row(actor, algo, kind, size, mean, x=1.0, terminated=0, episodes=5):
+    return {"actor": actor, "algo": algo, "perturbation": kind, "size": size, "return_mean": mean, "return_std": 1.0,
+            "x_final_mean": x, "length_mean": 1000, "terminated": terminated, "episodes": episodes, "returns": ""}
+
+
+def _write_sweep(path, rows):
+    import csv
+
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=SWEEP_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def test_read_sweep_groups_by_learner_and_perturbation_and_keeps_shares_of_each_actors_own_nominal(tmp_path):
+    rows = [_sweep_row("a.pt", "sac", "mass", s, m, terminated=t) for s, m, t in ((1.0, 300.0, 2), (0.0, 600.0, 1),
+                                                                               (-0.5, 900.0, 0))]
+    rows += [_sweep_row("b.pt", "sac", "mass", s, m) for s, m in ((0.0, 200.0), (1.0, 250.0), (-0.5, 100.0))]
+    rows += [_sweep_row("c.pt", "td3", "mass", s, m) for s, m in ((0.0, 1000.0), (1.0, 500.0), (-0.5, 0.0))]
+    sweep = read_sweep(_write_sweep(tmp_path / "sweep.csv", rows))
+    assert set(sweep) == {"sac", "td3"} and set(sweep["sac"]) == {"mass"}
+    sac = sweep["sac"]["mass"]
+    np.testing.assert_array_equal(sac.sizes, [-0.5, 0.0, 1.0])  # sorted, whatever the rows' order
+    assert sac.actors == ("a.pt", "b.pt") and sac.episodes == 5
+    np.testing.assert_array_equal(sac.returns, [[900, 600, 300], [100, 200, 250]])
+    np.testing.assert_array_equal(sac.terminated, [[0, 1, 2], [0, 0, 0]])
+    np.testing.assert_allclose(sac.kept(), [[1.5, 1.0, 0.5], [0.5, 1.0, 1.25]])  # each of its own nominal
+    np.testing.assert_allclose(sweep["td3"]["mass"].kept(), [[0.0, 1.0, 0.5]])
+    flat = read_sweep(_write_sweep(tmp_path / "flat.csv", [_sweep_row("d.pt", "td3", "push", s, m)
+                                                            for s, m in ((0.0, -5.0), (8.0, 1.0))]))
+    with pytest.raises(ValueError, match="nominal return is not above 0"):
+        flat["td3"]["push"].kept()
+
+
+def test_read_sweep_refuses_actors_measured_unlike(tmp_path):
+    uneven = [_sweep_row("a.pt", "sac", "push", 0.0, 1.0), _sweep_row("a.pt", "sac", "push", 8.0, 1.0),
+              _sweep_row("b.pt", "sac", "push", 0.0, 1.0)]
+    with pytest.raises(ValueError, match="different sizes"):
+        read_sweep(_write_sweep(tmp_path / "uneven.csv", uneven))
+    with pytest.raises(ValueError, match="no nominal"):
+        read_sweep(_write_sweep(tmp_path / "no_zero.csv", [_sweep_row("a.pt", "sac", "push", 8.0, 1.0)]))
+    mixed = [_sweep_row("a.pt", "sac", "push", 0.0, 1.0), _sweep_row("a.pt", "sac", "push", 8.0, 1.0, episodes=3)]
+    with pytest.raises(ValueError, match="episode counts"):
+        read_sweep(_write_sweep(tmp_path / "mixed.csv", mixed))
+    with pytest.raises(ValueError, match="no rows"):
+        read_sweep(_write_sweep(tmp_path / "empty.csv", []))

@@ -12,7 +12,8 @@ environment itself:
   metres, flat where the robot starts.
 
 ``PERTURBATIONS`` names each with the sizes chapter 7 sweeps; ``perturbed_env(kind, size)`` makes one, and
-``robustness_curve(policy_fn, env_factory, sizes, episodes, seed)`` measures the return at each size.
+``robustness_curve(policy_fn, env_factory, sizes, episodes, seed)`` measures the return at each size;
+``read_sweep(path)`` reads the sweep that ``benchmarks/robustness.py`` writes, per learner and perturbation.
 """
 from __future__ import annotations
 
@@ -274,3 +275,58 @@ def robustness_curve(policy_fn, env_factory, sizes, episodes: int = 5, seed: int
     returns = outcomes[..., 0]
     return RobustnessCurve(sizes, returns.mean(axis=1), returns.std(axis=1), returns,
                            outcomes[..., 1].astype(int), outcomes[..., 2].astype(bool), outcomes[..., 3])
+
+
+SWEEP_FIELDS = ("actor", "algo", "perturbation", "size", "return_mean", "return_std", "x_final_mean", "length_mean",
+                "terminated", "episodes", "returns")  # benchmarks/robustness.py's CSV, one row per actor and size
+
+
+class SweepCurves(NamedTuple):
+    """One learner's actors under one perturbation, as ``benchmarks/robustness.py`` measured them."""
+
+    sizes: np.ndarray  # (S,) ascending, the nominal 0 among them
+    actors: tuple[str, ...]  # the actor files' names
+    returns: np.ndarray  # (A, S) each actor's mean return over ``episodes`` episodes
+    x_final: np.ndarray  # (A, S) mean x position at the episode's end, m
+    terminated: np.ndarray  # (A, S) episodes that ended in a terminal state (for Ant-v5: a fall)
+    episodes: int
+
+    def kept(self) -> np.ndarray:
+        """(A, S): each actor's return at each size as a share of its own nominal (size 0) return."""
+        nominal = self.returns[:, self.sizes == 0]
+        if np.any(nominal <= 0):
+            raise ValueError(f"a nominal return is not above 0 ({nominal.ravel()}): no share of it is defined")
+        return self.returns / nominal
+
+
+def read_sweep(path) -> dict[str, dict[str, SweepCurves]]:
+    """``benchmarks/robustness.py``'s CSV as {algorithm: {perturbation: SweepCurves}}. Every actor of an algorithm
+    must have been measured at the same sizes of a perturbation, 0 among them, with the same number of episodes."""
+    import csv
+
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{path} has no rows")
+    grouped: dict[tuple[str, str], dict[str, dict[float, dict]]] = {}
+    for row in rows:
+        by_actor = grouped.setdefault((row["algo"], row["perturbation"]), {})
+        by_actor.setdefault(row["actor"], {})[float(row["size"])] = row
+    sweep: dict[str, dict[str, SweepCurves]] = {}
+    for (algo, kind), by_actor in grouped.items():
+        sizes = sorted(next(iter(by_actor.values())))
+        if any(sorted(cells) != sizes for cells in by_actor.values()):
+            raise ValueError(f"{path}: the {algo} actors under {kind!r} were measured at different sizes")
+        if 0.0 not in sizes:
+            raise ValueError(f"{path}: {algo} under {kind!r} has no nominal (size 0) row")
+        episodes = {int(cells[s]["episodes"]) for cells in by_actor.values() for s in sizes}
+        if len(episodes) != 1:
+            raise ValueError(f"{path}: {algo} under {kind!r} mixes episode counts {sorted(episodes)}")
+
+        def table(field: str) -> np.ndarray:
+            return np.array([[float(cells[s][field]) for s in sizes] for cells in by_actor.values()])
+
+        sweep.setdefault(algo, {})[kind] = SweepCurves(np.array(sizes), tuple(by_actor), table("return_mean"),
+                                                      table("x_final_mean"), table("terminated").astype(int),
+                                                      episodes.pop())
+    return sweep
