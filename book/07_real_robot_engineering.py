@@ -1432,12 +1432,10 @@ else:
 # (a deterministic actor, target smoothing, delayed actor updates, Gaussian exploration noise), and SAC's actors here
 # are chapter 5's, made by earlier code; SAC with its temperature fixed near zero, on the same code, would isolate the
 # entropy and is not run. `ch07-td3-ant` trains TD3 on nominal Ant-v5, three seeds of 100k steps, with its actors
-# exported. Once the TD3 actors exist, the cell below runs both sets
-# through the same perturbations (in quick mode one actor each, one size, one episode; in full mode every actor, the
-# middle and largest sizes, two episodes), and the full sweep of every size, five episodes each, is
-# `OMP_NUM_THREADS=1 python benchmarks/robustness.py book/results/mujoco/Ant-v5_seed*_actor.pt
-# book/results/ch07_td3_ant/Ant-v5_seed*_actor.pt`. Two learners' returns also differ on the nominal robot, so what
-# bears on robustness is how each falls from its own nominal return as the size grows; three actors each cannot make
+# exported. Once the TD3 actors exist, the cell below runs both sets through the same perturbations (in quick mode
+# one actor each, one size, one episode; in full mode every actor, the middle and largest sizes, two episodes); the
+# full sweep of every size is the committed one after it. Two learners' returns also differ on the nominal robot, so
+# what bears on robustness is how each falls from its own nominal return as the size grows; three actors each cannot make
 # that a significant difference. Ant's return pays 1 a step for staying healthy, so an actor that stops walking but
 # stands keeps much of it: the distance walked (the final $x$) is printed beside the return, each as a share of its
 # own nominal value. Neither is a monotone measure of robustness: with less friction or more mass an actor can slide
@@ -1494,6 +1492,75 @@ if td3_actors and ant_actors:
 else:
     print("ch07-td3-ant has no exported actor yet: SAC is not compared with TD3 (nothing is claimed about entropy "
           "and robustness)")
+
+# %% [markdown]
+# ### The committed sweep: every size, ten episodes
+#
+# The cell above is a look that fits in a notebook's minutes. The measurement behind this section's verdict is
+# `benchmarks/robustness.py`, run once over all six actors (chapter 5's SAC, `ch07-td3-ant`'s TD3), every size of
+# every perturbation, ten episodes each from the same start states, its table committed as
+# `book/results/robustness/ant.csv`:
+# `OMP_NUM_THREADS=1 MUJOCO_GL=egl python benchmarks/robustness.py book/results/mujoco/Ant-v5_seed*_actor.pt
+# book/results/ch07_td3_ant/Ant-v5_seed*_actor.pt --episodes 10 --csv book/results/robustness/ant.csv
+# --png book/results/robustness/ant.png`. Each actor's return at a size is the mean of its ten episodes; what is
+# compared between the learners, per perturbation and size, is each actor's share of its own nominal return (the
+# rank test over three actors a side). A share is only as steady as the nominal return under it: an actor whose
+# nominal episodes often end in a fall has a small, noisy denominator, and a perturbation that makes it fall less
+# (a heavier body, less friction to trip on) shows as a share above 100%, which is not robustness but a weakness of
+# the nominal policy. The falls are printed for that reason.
+
+# %%
+SWEEP = Path(plan.results_root) / "robustness" / "ant.csv"  # benchmarks/robustness.py, committed
+sweep = perturb.read_sweep(SWEEP) if SWEEP.exists() else {}
+sweep_kept = {}  # (perturbation, size): {"SAC": SeedStatistics, "TD3": ...} of the actors' kept shares
+if {"sac", "td3"} <= set(sweep):
+    learners = {"SAC": sweep["sac"], "TD3": sweep["td3"]}
+    for label, by_kind in learners.items():
+        nominal = by_kind["push"]
+        at_zero = nominal.sizes == 0
+        print(f"{label}: {len(nominal.actors)} actors, {nominal.episodes} episodes per size; nominal return "
+              + ", ".join(f"{r:,.0f}" for r in nominal.returns[:, at_zero].ravel())
+              + " (falls: " + ", ".join(str(t) for t in nominal.terminated[:, at_zero].ravel()) + ")")
+    fig, axes = plt.subplots(2, 4, figsize=(13, 5.6), sharey="row")
+    for column, kind in enumerate(perturb.PERTURBATIONS):
+        sac_curves, td3_curves = learners["SAC"][kind], learners["TD3"][kind]
+        assert np.array_equal(sac_curves.sizes, td3_curves.sizes), "both learners at the same sizes"
+        print(f"\n{kind}: {perturb.PERTURBATIONS[kind].label}")
+        print(f"{'size':>6} {'SAC return':>18} {'falls':>6} {'TD3 return':>18} {'falls':>6} "
+              f"{'SAC kept':>9} {'TD3 kept':>9} {'p (kept)':>9}")
+        for i, size in enumerate(sac_curves.sizes):
+            cells = []
+            for curves in (sac_curves, td3_curves):
+                returns = curves.returns[:, i]
+                cells.append(f"{returns.mean():>6,.0f} [{returns.min():>4,.0f}, {returns.max():>4,.0f}] "
+                             f"{int(curves.terminated[:, i].sum()):>3}/{curves.episodes * len(curves.actors)}")
+            kept = {label: seed_statistics(learners[label][kind].kept()[:, i]) for label in learners}
+            p = rank_test_p(kept["SAC"].returns, kept["TD3"].returns)
+            if size != 0:
+                sweep_kept[kind, float(size)] = kept
+            print(f"{size:>6g} {cells[0]} {cells[1]} {kept['SAC'].iqm:>9.0%} {kept['TD3'].iqm:>9.0%} "
+                  f"{'-' if size == 0 else f'{p:.2f}':>9}")
+        largest = float(sac_curves.sizes[-1])
+        print(f"share of its own nominal return kept at size {largest:g}: "
+              + rank_comparison("SAC", sweep_kept[kind, largest]["SAC"], "TD3", sweep_kept[kind, largest]["TD3"],
+                                above="kept more than"))
+        for colour, (label, by_kind) in zip(("C0", "C3"), learners.items()):
+            curves = by_kind[kind]
+            for ax, values in zip(axes[:, column], (curves.returns, curves.x_final)):
+                ax.plot(curves.sizes, values.mean(axis=0), "o-", color=colour, label=f"{label} ({len(curves.actors)} actors)")
+                ax.fill_between(curves.sizes, values.min(axis=0), values.max(axis=0), color=colour, alpha=0.2)
+        axes[0, column].set(title=kind)
+        axes[1, column].set_xlabel(perturb.PERTURBATIONS[kind].label, fontsize=7)
+    axes[0, 0].set_ylabel(f"return (mean of {sweep['sac']['push'].episodes} episodes)")
+    axes[1, 0].set_ylabel("x at the episode's end, m")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Ant-v5 actors trained on the nominal robot, under perturbations never seen (mean over actors, "
+                 "shaded: worst to best)", fontsize=9)
+    plt.tight_layout()
+    plt.show()
+else:
+    print(f"{SWEEP} holds no sweep of both learners yet ({sorted(sweep) or 'no file'}): the robustness "
+          f"comparison is not made")
 
 # %% [markdown]
 # ## What the measurements support
