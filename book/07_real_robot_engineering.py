@@ -1119,6 +1119,50 @@ plt.show()
 print("plotted:", drawn)
 
 # %% [markdown]
+# #### A follow-up, chosen after these runs were seen: the same history without the delay
+#
+# The committed runs above put every history seed above every plain delayed seed and also above every seed of SAC
+# without any delay (`ch06-twin-q`, 782, 410 and 838 at 100k). The pending action cannot explain the second
+# ordering: the undelayed learner lacks no part of the Markov state. Either the rest of the wider input helps on its
+# own (four observations and actions, from which the last steps' changes can be read, in a network whose first layer
+# is five times as wide), or three seeds of a task whose 100k returns vary by a factor of two mislead. The follow-up
+# `ch07-history4` trains SAC with the same 4-step history on the undelayed Hopper (`softac/Hopper-history4-v0`), three
+# seeds of 100k steps. The reading is fixed here, before its runs: if the wider input itself helps, every
+# `ch07-history4` seed ends above every `ch06-twin-q` seed (complete separation, $p = 0.10$, the most three seeds a
+# side can show); if its seeds overlap those of `ch06-twin-q`, the history's lead on the delayed robot is not
+# explained by the wider input at this budget. Chosen after the data, it can suggest and not confirm.
+
+# %%
+print(experiment_state(plan, "ch07-history4").note())
+assert plan.items_of("ch07-history4")[0].steps == REFERENCE_STEPS
+same_learner(white_runs, plan.results("ch07-history4"), {})
+history_variants = {"no delay, plain (ch06-twin-q)": delay_variants["no delay (ch06-twin-q)"],
+                    "no delay, history 4 (ch07-history4)": (plan.results("ch07-history4"), "softac/Hopper-history4-v0",
+                                                            plan.items_of("ch07-history4")[0].steps),
+                    "delay 1, history 4": delay_variants["delay 1, history 4"]}
+print(variant_table(history_variants))
+history_stats = {label: statistics_at(results[env_id], step) if env_id in results else None
+                 for label, (results, env_id, step) in history_variants.items()}
+undelayed_history = history_stats["no delay, history 4 (ch07-history4)"]
+print("the history against the plain observation, both undelayed: "
+      + rank_comparison("history (no delay)", undelayed_history, "plain (no delay)",
+                        history_stats["no delay, plain (ch06-twin-q)"]))
+print("the history with and without the delay: "
+      + rank_comparison("history (no delay)", undelayed_history, "history (delay 1)",
+                        history_stats["delay 1, history 4"]))
+if undelayed_history is not None and undelayed_history.n_seeds == 3:
+    plain_undelayed = history_stats["no delay, plain (ch06-twin-q)"]
+    helped = undelayed_history.worst > plain_undelayed.best
+    print("The reading fixed before the runs: " + (
+        "every history seed ended above every plain seed on the undelayed robot: the wider input helps on its own "
+        "at this budget, which is consistent with the history's lead on the delayed robot (an ordering of three "
+        "seeds, not established at 5%)." if helped else
+        "the history's seeds do not all end above the plain ones on the undelayed robot: its lead on the delayed "
+        "robot is not explained by the wider input at this budget."))
+else:
+    print("The reading fixed before the runs waits for all three ch07-history4 seeds at 100k.")
+
+# %% [markdown]
 # ## 5. Reusing collected data after the reward changes
 #
 # On a robot every transition costs wall-clock time and wear. When the engineers reshape the reward, say "run at
@@ -1604,7 +1648,13 @@ else:
 #   than `agent.act` and about 18 times faster than Stable-Baselines3's `predict`, and every p99 lies well within
 #   Hopper's 8 ms control period; the live latencies are this machine's at this moment.
 # * **Latency and history**: a one-step delay makes the plain observation non-Markovian, shown on two episodes that
-#   share $o_1$ and part at $o_2$; the history holds the pending command. Whether it pays on Hopper is pending.
+#   share $o_1$ and part at $o_2$; the history holds the pending command. On Hopper at 100k, every seed of SAC with
+#   the plain observation on the delayed robot (312, 225, 354) ended below every seed without the delay (782, 410,
+#   838), and every seed given the 4-step history (1,498, 1,729, 1,300) above every plain delayed seed: orderings of
+#   three seeds a side ($p = 0.10$ each), the strongest so few seeds can give and not significant at 5%. The
+#   history's seeds also ended above every undelayed seed, which the pending action cannot explain; whether the
+#   wider input helps on its own is a follow-up chosen after these runs were seen (`ch07-history4`, the history
+#   without the delay), pending, its reading fixed in section 4 before its runs.
 # * **Data reuse**: relabelled rewards equal the new environment's, exactly, and the two continuations of each seed
 #   evaluated the same policy at 0 new steps (equal evaluations). On Hopper asked to run at 1 m/s, reuse is not shown
 #   to pay: at 5k and at 30k new steps the relabelled continuation's seeds overlap both the stale continuation's and
@@ -1623,7 +1673,7 @@ def seeds_overlap(a, b) -> bool:
     return separation_everywhere([(a, b)]) is None
 
 
-PENDING = {"ch07-async-hopper-lead200", "ch07-delay1", "ch07-delay1-history4", "ch07-td3-ant"}  # the list's pending
+PENDING = {"ch07-async-hopper-lead200", "ch07-history4", "ch07-td3-ant"}  # the list's pending
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
 complete = {name: experiment_state(plan, name).complete for name in CH07}
 if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own results, the list must be up to date
@@ -1668,6 +1718,16 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
                 assert below_white[theirs, key] or seeds_overlap(ours, reference)
         assert below_white == {("white", "jitter"): True, ("white", "hf"): True, ("deterministic", "jitter"): True,
                                ("deterministic", "hf"): False}
+    # latency and history: the orderings the list states, and the follow-up's premise
+    plain_delayed, history_delayed, undelayed = (delay_stats[label] for label in (
+        "delay 1, plain", "delay 1, history 4", "no delay (ch06-twin-q)"))
+    assert [round(r) for r in plain_delayed.returns] == [312, 225, 354]
+    assert [round(r) for r in history_delayed.returns] == [1498, 1729, 1300]
+    assert [round(r) for r in undelayed.returns] == [782, 410, 838]
+    assert plain_delayed.best < undelayed.worst and history_delayed.worst > plain_delayed.best
+    assert history_delayed.worst > undelayed.best  # the ordering the follow-up's prose starts from
+    assert all(math.isclose(rank_test_p(a.returns, b.returns), 0.1) for a, b in (
+        (plain_delayed, undelayed), (history_delayed, plain_delayed), (history_delayed, undelayed)))
     # data reuse: the claim not met at either step, the relabelled seeds overlapping both other arms
     for at in reuse_stats:
         ours = reuse_stats[at]["relabelled continuation"].returns

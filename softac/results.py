@@ -899,4 +899,13 @@ def history_verdict(plain: SeedStatistics | None, stacked: SeedStatistics | None
                  f"for the plain learner and {undelayed.iqm - stacked.iqm:+,.0f} for the history's, positive where "
                  f"the delay cost return): " + rank_comparison("plain", plain, "undelayed", undelayed) + " "
                  + rank_comparison("history", stacked, "undelayed", undelayed))
+        ahead = [name for name, stats in (("history", stacked), ("plain", plain)) if stats.worst > undelayed.best]
+        if ahead:  # a delayed learner above every undelayed seed: the pending action cannot be why
+            best_ahead = stacked if ahead[0] == "history" else plain
+            text += (f" That the {' and the '.join(ahead)} learner on the delayed robot ended above SAC without any "
+                     f"delay is not what the delay predicts: the undelayed learner lacks no part of the Markov state. "
+                     f"Either something else in the {'wider ' if ahead == ['history'] else ''}input helps (the past "
+                     f"observations and actions, from which the last steps' changes can be read), or so few seeds of "
+                     f"a high-variance task mislead (rank test p = {rank_test_p(best_ahead.returns, undelayed.returns):.2f}"
+                     f"); the same input on the undelayed robot would tell the two apart.")
     return text

@@ -124,6 +124,16 @@ def test_the_history_verdict_reads_each_outcome_from_the_numbers(plain, stacked,
             f"the history's") in text  # three seeds: the IQM is the mean
     # the delay's cost is read by the rank test against the undelayed seeds, not from the IQM gap alone
     assert "Every undelayed seed ended above every plain seed" in text
+    assert "is not what the delay predicts" not in text  # no delayed learner above the undelayed one
+
+
+def test_the_history_verdict_flags_a_delayed_learner_above_every_undelayed_seed():
+    text = history_verdict(stats(300.0, 220.0, 350.0), stats(1500.0, 1700.0, 1300.0), stats(780.0, 410.0, 840.0),
+                           k=4, obs_dim=11, act_dim=3, control_period_ms=8)
+    assert "Every history seed ended above every undelayed seed" in text
+    assert ("That the history learner on the delayed robot ended above SAC without any delay is not what the delay "
+            "predicts") in text and "rank test p = 0.10" in text and "wider input" in text
+    assert "the plain learner on the delayed" not in text  # the plain learner stayed below
 
 
 def test_the_history_verdict_without_two_seeds_a_side_reads_nothing():

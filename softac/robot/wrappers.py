@@ -250,6 +250,7 @@ def register_variant(env_id: str, base_id: str, *, delay: int = 0, history: int 
 CHAPTER7_VARIANTS = {  # env id: the variant of Hopper-v5 (control period 8 ms) that chapter 7 trains on
     "softac/Hopper-delay1-v0": dict(delay=1),
     "softac/Hopper-delay1-history4-v0": dict(delay=1, history=4),
+    "softac/Hopper-history4-v0": dict(history=4),  # no delay: the follow-up that isolates the wider input
     "softac/Hopper-lowpass10hz-v0": dict(cutoff_hz=10.0),  # beta = exp(-2 pi 10 Hz 8 ms) = 0.605
 }
 
