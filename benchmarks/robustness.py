@@ -14,7 +14,8 @@ only. Size 0 of every perturbation is the nominal environment (tested bit for bi
 
 Prints one table per perturbation (per actor: mean +- std of the return over the episodes, the mean x position at
 the episode's end (how far it walked: the return also pays 1 a step for staying up) and, in brackets, how many
-episodes ended in a terminal state, which for Ant-v5 means the torso left 0.2 <= z <= 1 m: it fell or jumped; per
+episodes ended in a terminal state, which for Ant-v5 means the torso left 0.2 <= z <= 1 m, and how many of
+those left it upwards (z > 1 m: it jumped or flipped rather than fell); per
 algorithm the mean return over its actors with the range across them), writes the rows to --csv and the curves
 to --png (one panel per perturbation; per algorithm the mean over actors, shaded from the worst actor to the best).
 """
@@ -46,6 +47,19 @@ def deployed_policy(path: Path) -> tuple[NumpyPolicy, str]:
         return NumpyPolicy(Path(folder) / "policy.npz"), algo
 
 
+HEALTHY_Z_MAX = 1.0  # Ant-v5's healthy band is 0.2 <= z <= 1 m; a terminated episode above it jumped or flipped
+
+
+def actor_name(path: Path) -> str:
+    """The actor's path relative to the working directory where it lies below it (SAC's and TD3's files share their
+    base names, e.g. Ant-v5_seed0_actor.pt), else as given."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def parse_sizes(items: list[str]) -> dict[str, tuple[float, ...]]:
     sizes = {}
     for item in items:
@@ -61,16 +75,18 @@ def measure(actors: list[Path], kinds: list[str], sizes: dict, episodes: int, se
     for path in actors:
         policy, algo = deployed_policy(path)
         start = time.perf_counter()
-        curve = partial(robustness_curve, policy, episodes=episodes, seed=seed, final_info_key="x_position")
+        curve = partial(robustness_curve, policy, episodes=episodes, seed=seed, final_info_key="x_position",
+                        final_obs_index=0)  # Ant-v5's obs[0]: the torso's height
         nominal = curve(partial(perturbed_env, kinds[0], env_id=env_id), [0.0])
         for kind in kinds:
             others = [s for s in sizes[kind] if s != 0]
             perturbed = curve(partial(perturbed_env, kind, env_id=env_id), others)
             measured = [(0.0, nominal, 0)] * (0 in sizes[kind]) + [(s, perturbed, i) for i, s in enumerate(others)]
             for size, c, i in sorted(measured, key=lambda m: m[0]):
-                rows.append({"actor": path.name, "algo": algo, "perturbation": kind, "size": size,
+                rows.append({"actor": actor_name(path), "algo": algo, "perturbation": kind, "size": size,
                              "return_mean": c.mean[i], "return_std": c.std[i], "x_final_mean": c.final_info[i].mean(),
                              "length_mean": c.lengths[i].mean(), "terminated": int(c.terminated[i].sum()),
+                             "terminated_high": int((c.terminated[i] & (c.final_obs[i] > HEALTHY_Z_MAX)).sum()),
                              "episodes": episodes, "returns": " ".join(f"{r:.2f}" for r in c.returns[i])})
         print(f"{path.name}: {time.perf_counter() - start:.0f} s", flush=True)
     return rows
@@ -79,9 +95,10 @@ def measure(actors: list[Path], kinds: list[str], sizes: dict, episodes: int, se
 def print_tables(rows: list[dict]):
     actors = list(dict.fromkeys(r["actor"] for r in rows))
     algos = list(dict.fromkeys(r["algo"] for r in rows))
+    label = {r["actor"]: f"{r['algo'].upper()} {Path(r['actor']).name.replace('_actor.pt', '')}" for r in rows}
     for kind in dict.fromkeys(r["perturbation"] for r in rows):
         print(f"\n{kind}: {PERTURBATIONS[kind].label}")
-        head = f"{'size':>7} " + " ".join(f"{a.replace('_actor.pt', ''):>30}" for a in actors)
+        head = f"{'size':>7} " + " ".join(f"{label[a]:>34}" for a in actors)
         print(head + " " + " ".join(f"{algo.upper() + ' mean [min, max]':>26}" for algo in algos))
         by_size = defaultdict(dict)
         for r in rows:
@@ -89,7 +106,8 @@ def print_tables(rows: list[dict]):
                 by_size[r["size"]][r["actor"]] = r
         for size, cells in by_size.items():
             line = f"{size:>7g} " + " ".join(f"{cells[a]['return_mean']:>8.0f} +- {cells[a]['return_std']:>5.0f} "
-                                             f"{cells[a]['x_final_mean']:>4.0f} m ({cells[a]['terminated']:>2})"
+                                             f"{cells[a]['x_final_mean']:>4.0f} m ({cells[a]['terminated']:>2}, "
+                                             f"{cells[a]['terminated_high']:>2} high)"
                                              for a in actors)
             for algo in algos:
                 means = [c["return_mean"] for c in cells.values() if c["algo"] == algo]
@@ -141,13 +159,15 @@ def main():
         raise SystemExit("no actor files given, and none at book/results/mujoco/Ant-v5_seed*_actor.pt")
     torch.set_num_threads(1)
     sizes = {kind: PERTURBATIONS[kind].sizes for kind in PERTURBATIONS} | parse_sizes(args.sizes)
+    if len({actor_name(path) for path in args.actors}) != len(args.actors):
+        raise SystemExit("an actor file is given twice")
     rows = measure(args.actors, args.perturbations, sizes, args.episodes, args.seed, args.env)
-    print_tables(rows)
     args.csv.parent.mkdir(parents=True, exist_ok=True)
-    with args.csv.open("w", newline="") as f:
+    with args.csv.open("w", newline="") as f:  # first, so that a failure below loses no measurement
         writer = csv.DictWriter(f, fieldnames=SWEEP_FIELDS)  # softac.robot.perturb.read_sweep reads it
         writer.writeheader()
         writer.writerows(rows)
+    print_tables(rows)
     plot(rows, args.png, args.episodes)
     print(f"\nwrote {args.csv} and {args.png}")
 

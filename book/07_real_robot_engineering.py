@@ -201,7 +201,7 @@ assert 0 <= run["policy_lag_max"] <= LEAD
 # %%
 PERIOD = 0.020
 if QUICK:
-    period_config, period_steps = SACConfig(hidden=(64, 64), batch_size=64, random_steps=64), 150
+    period_config, period_steps = SACConfig(hidden=(64, 64), batch_size=64, random_steps=64), 300
 else:
     period_config, period_steps = SACConfig(random_steps=100), 500
 
@@ -1405,8 +1405,9 @@ print(inspect.getsource(perturb.RandomPush.step))
 # (episode $e$ starts from `reset(seed=e)` whatever the size, and the pushes come at the same times): the nominal
 # environment once, then each perturbation at the middle of its sweep and, in full mode, at its largest. A
 # measurement, not a test of a claim: a handful of episodes of one actor says how that actor copes, not how SAC does.
-# "fell" counts the episodes that terminated: Ant-v5 ends one when the torso's height leaves its healthy band,
-# $0.2 \le z \le 1$ m. That height is measured from $z = 0$, not from the ground under the robot, so on the terrain,
+# "ended early" counts the episodes that terminated: Ant-v5 ends one when the torso's height leaves its healthy band,
+# $0.2 \le z \le 1$ m, and "high" how many of those left it upwards ($z > 1$ m: a jump or a flip, not a fall; the
+# torso's height is the observation's first entry). That height is measured from $z = 0$, not from the ground under the robot, so on the terrain,
 # whose heights span $\pm A/2$ about $z = 0$, the band moves against the ground by up to $A/2$ (0.2 m at the largest
 # $A = 0.4$ m): there a termination is partly the terrain's geometry and not only a fall, and the return, which pays
 # 1 a step for staying in the band, inherits that confound. The sweep keeps $A$ small for that reason.
@@ -1431,10 +1432,10 @@ def deployed(path) -> deploy.NumpyPolicy:
 def robustness(policy, sizes_of: dict, episodes: int) -> dict:
     """{"nominal": curve at size 0, kind: curve at sizes_of[kind]} (softac.robot.perturb.robustness_curve)."""
     curves = {"nominal": perturb.robustness_curve(policy, lambda size: make_env("Ant-v5"), [0.0], episodes,
-                                                  final_info_key="x_position")}
+                                                  final_info_key="x_position", final_obs_index=0)}  # obs[0]: z
     for kind, sizes in sizes_of.items():
         curves[kind] = perturb.robustness_curve(policy, lambda size, kind=kind: perturb.perturbed_env(kind, size),
-                                                sizes, episodes, final_info_key="x_position")
+                                                sizes, episodes, final_info_key="x_position", final_obs_index=0)
     return curves
 
 
@@ -1446,11 +1447,13 @@ if ant_actors:
                             robust_episodes)
     print(f"chapter 5's SAC Ant-v5 actor, seed {ant_seed}: {robust_episodes} episode(s) per size "
           f"({time.perf_counter() - started:.0f} s)")
-    print(f"{'perturbation':<12} {'size':>6} {'return':>8} {'final x (m)':>12} {'length':>7} {'fell':>5}")
+    print(f"{'perturbation':<12} {'size':>6} {'return':>8} {'final x (m)':>12} {'length':>7} {'ended early':>12} "
+          f"{'high':>5}")
     for kind, curve in ant_curves.items():
         for i, size in enumerate(curve.sizes):
             print(f"{kind:<12} {size:>6g} {curve.mean[i]:>8,.0f} {np.mean(curve.final_info[i]):>12.2f} "
-                  f"{np.mean(curve.lengths[i]):>7.0f} {int(curve.terminated[i].sum()):>5}")
+                  f"{np.mean(curve.lengths[i]):>7.0f} {int(curve.terminated[i].sum()):>12} "
+                  f"{int((curve.terminated[i] & (curve.final_obs[i] > 1.0)).sum()):>5}")
     fig, axes = plt.subplots(1, 4, figsize=(13, 3), sharey=True)
     nominal = ant_curves["nominal"]
     for ax, kind in zip(axes, perturb.PERTURBATIONS):
@@ -1546,56 +1549,76 @@ else:
 # `book/results/robustness/ant.csv`:
 # `OMP_NUM_THREADS=1 MUJOCO_GL=egl python benchmarks/robustness.py book/results/mujoco/Ant-v5_seed*_actor.pt
 # book/results/ch07_td3_ant/Ant-v5_seed*_actor.pt --episodes 10 --csv book/results/robustness/ant.csv
-# --png book/results/robustness/ant.png`. Each actor's return at a size is the mean of its ten episodes; what is
-# compared between the learners, per perturbation and size, is each actor's share of its own nominal return (the
-# rank test over three actors a side). A share is only as steady as the nominal return under it: an actor whose
-# nominal episodes often end in a fall has a small, noisy denominator, and a perturbation that makes it fall less
-# (a heavier body, less friction to trip on) shows as a share above 100%, which is not robustness but a weakness of
-# the nominal policy. The falls are printed for that reason.
+# --png book/results/robustness/ant.png`. Each actor's return at a size is the mean of its ten episodes. An episode
+# ends early when the torso leaves Ant-v5's healthy band, $0.2 \le z \le 1$ m, in either direction: below is a fall,
+# above is a jump or a flip, and the table counts both and how many left upwards ("high").
+#
+# What is compared, and where, was fixed before the TD3 runs were in. Per perturbation, at its largest size, each
+# actor's share of its own nominal return, by the rank test over three actors a side, provided that size lowered
+# every actor's return (every share at most 1). A share is only as steady as the nominal return under it: chapter 5's
+# SAC actors earn 178 to 850 on the nominal robot, most of their episodes ending early, and a perturbation that keeps
+# such an actor in its band (a heavier body jumps less high) lifts its share above 1, which is not robustness but a
+# weakness of the nominal policy. Where a share exceeds 1 the verdict compares the returns at that size instead, both
+# learners earning them on the same robot. The other sizes are description: four perturbations times four sizes give
+# sixteen rank tests on the same six actors, none of which can reach $p < 0.10$.
 
 # %%
 SWEEP = Path(plan.results_root) / "robustness" / "ant.csv"  # benchmarks/robustness.py, committed
 sweep = perturb.read_sweep(SWEEP) if SWEEP.exists() else {}
-sweep_kept = {}  # (perturbation, size): {"SAC": SeedStatistics, "TD3": ...} of the actors' kept shares
+sweep_verdicts = {}  # perturbation: (what was compared, {"SAC": SeedStatistics, "TD3": ...}) at its largest size
 if {"sac", "td3"} <= set(sweep):
     learners = {"SAC": sweep["sac"], "TD3": sweep["td3"]}
     for label, by_kind in learners.items():
-        nominal = by_kind["push"]
-        at_zero = nominal.sizes == 0
-        print(f"{label}: {len(nominal.actors)} actors, {nominal.episodes} episodes per size; nominal return "
-              + ", ".join(f"{r:,.0f}" for r in nominal.returns[:, at_zero].ravel())
-              + " (falls: " + ", ".join(str(t) for t in nominal.terminated[:, at_zero].ravel()) + ")")
+        curves = next(iter(by_kind.values()))  # every perturbation's size 0 is the same nominal rows
+        at_zero = curves.sizes == 0
+        print(f"{label}: {len(curves.actors)} actors, {curves.episodes} episodes per size; nominal return "
+              + ", ".join(f"{r:,.0f}" for r in curves.returns[:, at_zero].ravel()) + "; episodes ended early "
+              + ", ".join(f"{t} ({h} high)" for t, h in zip(curves.terminated[:, at_zero].ravel(),
+                                                             curves.terminated_high[:, at_zero].ravel())))
     fig, axes = plt.subplots(2, 4, figsize=(13, 5.6), sharey="row")
     for column, kind in enumerate(perturb.PERTURBATIONS):
-        sac_curves, td3_curves = learners["SAC"][kind], learners["TD3"][kind]
-        assert np.array_equal(sac_curves.sizes, td3_curves.sizes), "both learners at the same sizes"
+        by_learner = {label: by_kind[kind] for label, by_kind in learners.items()}
+        sizes = by_learner["SAC"].sizes
+        assert np.array_equal(sizes, by_learner["TD3"].sizes), "both learners at the same sizes"
+        nominal_ok = all(np.all(c.returns[:, c.sizes == 0] > 0) for c in by_learner.values())
+        kept = {label: c.kept() for label, c in by_learner.items()} if nominal_ok else None
         print(f"\n{kind}: {perturb.PERTURBATIONS[kind].label}")
-        print(f"{'size':>6} {'SAC return':>18} {'falls':>6} {'TD3 return':>18} {'falls':>6} "
+        print(f"{'size':>6} {'SAC return':>20} {'ended early':>12} {'TD3 return':>20} {'ended early':>12} "
               f"{'SAC kept':>9} {'TD3 kept':>9} {'p (kept)':>9}")
-        for i, size in enumerate(sac_curves.sizes):
-            cells = []
-            for curves in (sac_curves, td3_curves):
-                returns = curves.returns[:, i]
-                cells.append(f"{returns.mean():>6,.0f} [{returns.min():>4,.0f}, {returns.max():>4,.0f}] "
-                             f"{int(curves.terminated[:, i].sum()):>3}/{curves.episodes * len(curves.actors)}")
-            kept = {label: seed_statistics(learners[label][kind].kept()[:, i]) for label in learners}
-            p = rank_test_p(kept["SAC"].returns, kept["TD3"].returns)
-            if size != 0:
-                sweep_kept[kind, float(size)] = kept
-            print(f"{size:>6g} {cells[0]} {cells[1]} {kept['SAC'].iqm:>9.0%} {kept['TD3'].iqm:>9.0%} "
-                  f"{'-' if size == 0 else f'{p:.2f}':>9}")
-        largest = float(sac_curves.sizes[-1])
-        print(f"share of its own nominal return kept at size {largest:g}: "
-              + rank_comparison("SAC", sweep_kept[kind, largest]["SAC"], "TD3", sweep_kept[kind, largest]["TD3"],
-                                above="kept more than"))
-        for colour, (label, by_kind) in zip(("C0", "C3"), learners.items()):
-            curves = by_kind[kind]
-            for ax, values in zip(axes[:, column], (curves.returns, curves.x_final)):
-                ax.plot(curves.sizes, values.mean(axis=0), "o-", color=colour, label=f"{label} ({len(curves.actors)} actors)")
-                ax.fill_between(curves.sizes, values.min(axis=0), values.max(axis=0), color=colour, alpha=0.2)
+        for i, size in enumerate(sizes):
+            line = f"{size:>6g}"
+            for c in by_learner.values():
+                returns = c.returns[:, i]
+                line += (f" {np.mean(returns):>6,.0f} [{returns.min():>5,.0f}, {returns.max():>5,.0f}] "
+                         f"{c.terminated[:, i].sum():>3} ({c.terminated_high[:, i].sum():>2} high)")
+            if kept is not None:  # the median actor's share: a mean of three follows its weakest denominator
+                line += f" {np.median(kept['SAC'][:, i]):>9.0%} {np.median(kept['TD3'][:, i]):>9.0%}"
+                line += f" {'-' if size == 0 else format(rank_test_p(kept['SAC'][:, i], kept['TD3'][:, i]), '.2f'):>9}"
+            print(line)
+        largest = -1  # the verdict's size, fixed before the TD3 runs
+        if kept is None:
+            print(f"a nominal return not above 0: no share of it is defined, and {kind} is not compared")
+        elif all(np.all(shares[:, largest] <= 1) for shares in kept.values()):
+            stats_ = {label: seed_statistics(shares[:, largest]) for label, shares in kept.items()}
+            sweep_verdicts[kind] = ("kept share", stats_)
+            print(f"at size {sizes[largest]:g}, every actor's return lowered; its share of its own nominal return: "
+                  + rank_comparison("SAC", stats_["SAC"], "TD3", stats_["TD3"],
+                                    above="kept a larger share of its nominal return than"))
+        else:
+            stats_ = {label: seed_statistics(c.returns[:, largest]) for label, c in by_learner.items()}
+            sweep_verdicts[kind] = ("return", stats_)
+            raised = {label: [f"{v:.0%}" for v in shares[:, largest] if v > 1] for label, shares in kept.items()}
+            print(f"at size {sizes[largest]:g} some actor's return rose above its nominal one (shares above 100%: "
+                  + "; ".join(f"{label} {', '.join(v)}" for label, v in raised.items() if v)
+                  + "): the share does not measure robustness there; the returns at that size: "
+                  + rank_comparison("SAC", stats_["SAC"], "TD3", stats_["TD3"]))
+        for colour, (label, c) in zip(("C0", "C3"), by_learner.items()):
+            for ax, values in zip(axes[:, column], (c.returns, c.x_final)):
+                ax.plot(c.sizes, values.mean(axis=0), "o-", color=colour, label=f"{label} ({len(c.actors)} actors)")
+                ax.fill_between(c.sizes, values.min(axis=0), values.max(axis=0), color=colour, alpha=0.2)
         axes[0, column].set(title=kind)
         axes[1, column].set_xlabel(perturb.PERTURBATIONS[kind].label, fontsize=7)
-    axes[0, 0].set_ylabel(f"return (mean of {sweep['sac']['push'].episodes} episodes)")
+    axes[0, 0].set_ylabel(f"return (mean of {next(iter(sweep['sac'].values())).episodes} episodes)")
     axes[1, 0].set_ylabel("x at the episode's end, m")
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Ant-v5 actors trained on the nominal robot, under perturbations never seen (mean over actors, "

@@ -128,7 +128,8 @@ def test_robustness_curve_shapes_and_sizes():
     weights = rng.normal(0, 0.3, (8, 105))
     policy = lambda obs: np.tanh(weights @ obs)  # noqa: E731  (a tiny random policy)
     factory = partial(perturbed_env, "mass", max_episode_steps=40)
-    curve = robustness_curve(policy, factory, sizes=[0.0, 0.0, 3.0], episodes=2, seed=5, final_info_key="x_position")
+    curve = robustness_curve(policy, factory, sizes=[0.0, 0.0, 3.0], episodes=2, seed=5, final_info_key="x_position",
+                             final_obs_index=0)
     assert curve.mean.shape == curve.std.shape == (3,)
     assert curve.returns.shape == curve.lengths.shape == curve.terminated.shape == (3, 2)
     np.testing.assert_array_equal(curve.returns[0], curve.returns[1])  # same size, same episodes
@@ -142,8 +143,8 @@ def test_robustness_curve_shapes_and_sizes():
         while not (terminated or truncated):
             obs, reward, terminated, truncated, info = env.step(policy(obs))
             total, length = total + reward, length + 1
-        by_hand.append((total, length, terminated, info["x_position"]))
-    for field, column in zip(("returns", "lengths", "terminated", "final_info"), zip(*by_hand)):
+        by_hand.append((total, length, terminated, info["x_position"], env.unwrapped.data.qpos[2]))  # z: obs[0]
+    for field, column in zip(("returns", "lengths", "terminated", "final_info", "final_obs"), zip(*by_hand)):
         np.testing.assert_array_equal(getattr(curve, field)[0], column)
     with pytest.raises(ValueError, match="no 'distance'"):
         robustness_curve(policy, factory, [0.0], episodes=1, final_info_key="distance")
@@ -166,7 +167,8 @@ def test_bad_perturbations_are_clear_errors():
 
 def _sweep_row(actor, algo, kind, size, mean, x=1.0, terminated=0, episodes=5):
     return {"actor": actor, "algo": algo, "perturbation": kind, "size": size, "return_mean": mean, "return_std": 1.0,
-            "x_final_mean": x, "length_mean": 1000, "terminated": terminated, "episodes": episodes, "returns": ""}
+            "x_final_mean": x, "length_mean": 1000, "terminated": terminated, "terminated_high": terminated // 2,
+            "episodes": episodes, "returns": ""}
 
 
 def _write_sweep(path, rows):
@@ -191,6 +193,7 @@ def test_read_sweep_groups_by_learner_and_perturbation_and_keeps_shares_of_each_
     assert sac.actors == ("a.pt", "b.pt") and sac.episodes == 5
     np.testing.assert_array_equal(sac.returns, [[900, 600, 300], [100, 200, 250]])
     np.testing.assert_array_equal(sac.terminated, [[0, 1, 2], [0, 0, 0]])
+    np.testing.assert_array_equal(sac.terminated_high, [[0, 0, 1], [0, 0, 0]])
     np.testing.assert_allclose(sac.kept(), [[1.5, 1.0, 0.5], [0.5, 1.0, 1.25]])  # each of its own nominal
     np.testing.assert_allclose(sweep["td3"]["mass"].kept(), [[0.0, 1.0, 0.5]])
     flat = read_sweep(_write_sweep(tmp_path / "flat.csv", [_sweep_row("d.pt", "td3", "push", s, m)
@@ -209,5 +212,8 @@ def test_read_sweep_refuses_actors_measured_unlike(tmp_path):
     mixed = [_sweep_row("a.pt", "sac", "push", 0.0, 1.0), _sweep_row("a.pt", "sac", "push", 8.0, 1.0, episodes=3)]
     with pytest.raises(ValueError, match="episode counts"):
         read_sweep(_write_sweep(tmp_path / "mixed.csv", mixed))
+    twice = [_sweep_row("a.pt", "sac", "push", 0.0, 1.0), _sweep_row("a.pt", "sac", "push", 0.0, 2.0)]
+    with pytest.raises(ValueError, match="two rows for actor 'a.pt'"):  # e.g. two learners' files of one name
+        read_sweep(_write_sweep(tmp_path / "twice.csv", twice))
     with pytest.raises(ValueError, match="no rows"):
         read_sweep(_write_sweep(tmp_path / "empty.csv", []))

@@ -238,11 +238,14 @@ class RobustnessCurve(NamedTuple):
     lengths: np.ndarray  # (S, episodes) steps
     terminated: np.ndarray  # (S, episodes) True where the episode ended in a terminal state (Ant: torso z out of range)
     final_info: np.ndarray  # (S, episodes) info[final_info_key] at the episode's last step (nan: no key asked)
+    final_obs: np.ndarray  # (S, episodes) obs[final_obs_index] at the last step (nan: none asked); Ant-v5's obs[0]
+    # is the torso's height z, which says which side of the healthy band a terminated episode left
 
 
-def run_episode(policy_fn, env: gym.Env, seed: int, final_info_key: str | None = None) -> tuple:
-    """(return, length, terminated, info[final_info_key] at the last step or nan) of one episode from
-    ``reset(seed=seed)``."""
+def run_episode(policy_fn, env: gym.Env, seed: int, final_info_key: str | None = None,
+                final_obs_index: int | None = None) -> tuple:
+    """(return, length, terminated, info[final_info_key] at the last step or nan, obs[final_obs_index] at the last
+    step or nan) of one episode from ``reset(seed=seed)``."""
     obs, _ = env.reset(seed=seed)
     total, length, terminated, truncated, info = 0.0, 0, False, False, {}
     while not (terminated or truncated):
@@ -250,35 +253,40 @@ def run_episode(policy_fn, env: gym.Env, seed: int, final_info_key: str | None =
         total, length = total + float(reward), length + 1
     if final_info_key is not None and final_info_key not in info:
         raise ValueError(f"the environment's info has no {final_info_key!r} (it has {sorted(info)})")
-    return total, length, bool(terminated), math.nan if final_info_key is None else float(info[final_info_key])
+    return (total, length, bool(terminated), math.nan if final_info_key is None else float(info[final_info_key]),
+            math.nan if final_obs_index is None else float(obs[final_obs_index]))
 
 
 def robustness_curve(policy_fn, env_factory, sizes, episodes: int = 5, seed: int = 0,
-                     final_info_key: str | None = None) -> RobustnessCurve:
+                     final_info_key: str | None = None, final_obs_index: int | None = None) -> RobustnessCurve:
     """The return of ``policy_fn(obs) -> action`` on ``env_factory(size)`` for each size, over ``episodes``
     episodes. Episode e starts from ``reset(seed=seed + e)`` at every size (the same start states and, for the
     pushes, the same push times), so the sizes differ by the perturbation only. ``final_info_key``: an info value
     to record at each episode's end as well, e.g. Ant-v5's "x_position" (how far it walked: the return also pays
-    1 per step for merely staying up)."""
+    1 per step for merely staying up); ``final_obs_index``: an observation entry to record at each episode's end,
+    e.g. Ant-v5's 0, the torso's height."""
     if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     sizes = np.asarray(sizes, np.float64)
     if sizes.ndim != 1 or sizes.size == 0:
         raise ValueError(f"sizes must be a non-empty list of numbers, got {sizes}")
-    outcomes = np.empty((sizes.size, int(episodes), 4))
+    outcomes = np.empty((sizes.size, int(episodes), 5))
     for i, size in enumerate(sizes):
         env = env_factory(float(size))
         try:
-            outcomes[i] = [run_episode(policy_fn, env, seed + e, final_info_key) for e in range(int(episodes))]
+            outcomes[i] = [run_episode(policy_fn, env, seed + e, final_info_key, final_obs_index)
+                           for e in range(int(episodes))]
         finally:
             env.close()
     returns = outcomes[..., 0]
     return RobustnessCurve(sizes, returns.mean(axis=1), returns.std(axis=1), returns,
-                           outcomes[..., 1].astype(int), outcomes[..., 2].astype(bool), outcomes[..., 3])
+                           outcomes[..., 1].astype(int), outcomes[..., 2].astype(bool), outcomes[..., 3],
+                           outcomes[..., 4])
 
 
 SWEEP_FIELDS = ("actor", "algo", "perturbation", "size", "return_mean", "return_std", "x_final_mean", "length_mean",
-                "terminated", "episodes", "returns")  # benchmarks/robustness.py's CSV, one row per actor and size
+                "terminated", "terminated_high", "episodes", "returns")  # benchmarks/robustness.py's CSV, one row per
+# actor and size; terminated_high: the terminated episodes whose torso ended above the healthy band (Ant: z > 1 m)
 
 
 class SweepCurves(NamedTuple):
@@ -288,7 +296,8 @@ class SweepCurves(NamedTuple):
     actors: tuple[str, ...]  # the actor files' names
     returns: np.ndarray  # (A, S) each actor's mean return over ``episodes`` episodes
     x_final: np.ndarray  # (A, S) mean x position at the episode's end, m
-    terminated: np.ndarray  # (A, S) episodes that ended in a terminal state (for Ant-v5: a fall)
+    terminated: np.ndarray  # (A, S) episodes that ended in a terminal state (Ant-v5: the torso left 0.2 <= z <= 1 m)
+    terminated_high: np.ndarray  # (A, S) those that left it upwards (z > 1 m: a jump or a flip, not a fall)
     episodes: int
 
     def kept(self) -> np.ndarray:
@@ -310,8 +319,11 @@ def read_sweep(path) -> dict[str, dict[str, SweepCurves]]:
         raise ValueError(f"{path} has no rows")
     grouped: dict[tuple[str, str], dict[str, dict[float, dict]]] = {}
     for row in rows:
-        by_actor = grouped.setdefault((row["algo"], row["perturbation"]), {})
-        by_actor.setdefault(row["actor"], {})[float(row["size"])] = row
+        cells = grouped.setdefault((row["algo"], row["perturbation"]), {}).setdefault(row["actor"], {})
+        if float(row["size"]) in cells:
+            raise ValueError(f"{path}: two rows for actor {row['actor']!r} under {row['perturbation']!r} at size "
+                             f"{row['size']}")
+        cells[float(row["size"])] = row
     sweep: dict[str, dict[str, SweepCurves]] = {}
     for (algo, kind), by_actor in grouped.items():
         sizes = sorted(next(iter(by_actor.values())))
@@ -328,5 +340,5 @@ def read_sweep(path) -> dict[str, dict[str, SweepCurves]]:
 
         sweep.setdefault(algo, {})[kind] = SweepCurves(np.array(sizes), tuple(by_actor), table("return_mean"),
                                                       table("x_final_mean"), table("terminated").astype(int),
-                                                      episodes.pop())
+                                                      table("terminated_high").astype(int), episodes.pop())
     return sweep
