@@ -773,14 +773,15 @@ if smoothness:
 # learn through the filter?) and not "is the filter free". The lines below are generated from the committed numbers.
 
 # %%
-def same_learner(reference_runs: dict, variant_runs: dict, differs_in: dict) -> None:
-    """Assert that every committed run of a variant used the reference runs' gradient step, one of their seeds and
-    their SACConfig but for the fields in ``differs_in`` (field: the variant's value): one change at a time."""
+def same_learner(reference_runs: dict, variant_runs: dict, differs_in: dict, fresh_seeds: bool = False) -> None:
+    """Assert that every committed run of a variant used the reference runs' gradient step, one of their seeds (any
+    seed with ``fresh_seeds``) and their SACConfig but for the fields in ``differs_in`` (field: the variant's value):
+    one change at a time."""
     metas = [m for results in (reference_runs, variant_runs) for run_ in results.values() for m in run_["meta"]]
     assert len({m.get("update", "reference") for m in metas}) <= 1  # one gradient step on both sides
     reference_metas = [m for run_ in reference_runs.values() for m in run_["meta"]]
     for m in (m for run_ in variant_runs.values() for m in run_["meta"]):
-        assert m["seed"] in {r["seed"] for r in reference_metas}
+        assert fresh_seeds or m["seed"] in {r["seed"] for r in reference_metas}
         assert all((m["eval_every"], m["eval_episodes"]) == (r["eval_every"], r["eval_episodes"])
                    for r in reference_metas), "evaluated differently"
         for reference in reference_metas:
@@ -1119,48 +1120,91 @@ plt.show()
 print("plotted:", drawn)
 
 # %% [markdown]
+# What the runs say. Before them this section allowed that at one step of 8 ms the missing action "may matter
+# little"; it mattered: every plain delayed seed ended below every undelayed one. The history's seeds ended above
+# every plain delayed seed, as the pending action predicts, and also above every seed of SAC without any delay
+# (`ch06-twin-q`, 782, 410 and 838), which it does not: the undelayed learner lacks no part of the Markov state.
+# Three explanations fit. (a) Seed noise: SAC by the same code on the undelayed Hopper reached 2,667, 474 and 3,140
+# with pink noise and 629, 2,484 and 612 behind the filter at the same budget (section 2; both judged within the seed
+# noise of `ch06-twin-q`), so returns of 1,300 to 1,729 lie well inside what this task gives at 100k, and
+# `ch06-twin-q`'s three seeds sit at the low end of it. (b) The past observations: the changes over the last steps
+# can be read from them, though Hopper's observation already carries the joint velocities. (c) The past actions: with
+# them the policy can be autoregressive, choosing each command next to the previous ones. The wider input itself is a
+# small change: the hidden layers stay 256 wide, the first layers take 56 numbers (the critics 59) in place of 11
+# (14), about 11.5k more weights per network, some 16% more parameters. Checked and ruled out as differences of the
+# task: softac normalises no observation, the variant keeps Hopper-v5's reset and its 1,000-step limit, and the delay
+# changes only the first step (a zero command before any action has arrived).
+#
 # #### A follow-up, chosen after these runs were seen: the same history without the delay
 #
-# The committed runs above put every history seed above every plain delayed seed and also above every seed of SAC
-# without any delay (`ch06-twin-q`, 782, 410 and 838 at 100k). The pending action cannot explain the second
-# ordering: the undelayed learner lacks no part of the Markov state. Either the rest of the wider input helps on its
-# own (four observations and actions, from which the last steps' changes can be read, in a network whose first layer
-# is five times as wide), or three seeds of a task whose 100k returns vary by a factor of two mislead. The follow-up
-# `ch07-history4` trains SAC with the same 4-step history on the undelayed Hopper (`softac/Hopper-history4-v0`), three
-# seeds of 100k steps. The reading is fixed here, before its runs: if the wider input itself helps, every
-# `ch07-history4` seed ends above every `ch06-twin-q` seed (complete separation, $p = 0.10$, the most three seeds a
-# side can show); if its seeds overlap those of `ch06-twin-q`, the history's lead on the delayed robot is not
-# explained by the wider input at this budget. Chosen after the data, it can suggest and not confirm.
+# `ch07-history4` trains SAC with the same 4-step history on the undelayed Hopper (`softac/Hopper-history4-v0`),
+# seeds 0-2, and `ch07-undelayed-fresh` plain SAC on Hopper-v5 with fresh seeds 3-5 and `ch06-twin-q`'s
+# configuration: the seeds that prompted the question cannot answer it alone (a group picked for looking low tends
+# to look higher when drawn again). The undelayed plain side then has six seeds, and three against six can reach
+# $p = 2/84 \approx 0.024$, two-sided. The reading is fixed here, before those runs, on two questions:
+#
+# 1. Does the delayed history's lead over the undelayed learner stand with fresh seeds? `ch07-delay1-history4`
+#    against all six plain undelayed seeds, rank test, $p \le 0.05$ with the history above.
+# 2. Does the history help without the delay? `ch07-history4` against the same six, the same criterion.
+#
+# If 1 fails, the lead is not shown once fresh seeds are drawn, and seed noise is the simpler reading, whatever 2
+# says (2 is reported as its own measurement). If 1 and 2 both hold, the wider input helps on its own at this budget
+# and accounts for the lead. If 1 holds and 2 fails, the lead stands unexplained by these runs. The follow-up cannot
+# tell past observations from past actions (b from c); a history of actions alone would. Chosen after the data, it
+# can suggest and not confirm.
 
 # %%
-print(experiment_state(plan, "ch07-history4").note())
-assert plan.items_of("ch07-history4")[0].steps == REFERENCE_STEPS
+for name in ("ch07-history4", "ch07-undelayed-fresh"):
+    print(experiment_state(plan, name).note())
+    assert plan.items_of(name)[0].steps == REFERENCE_STEPS
 same_learner(white_runs, plan.results("ch07-history4"), {})
-history_variants = {"no delay, plain (ch06-twin-q)": delay_variants["no delay (ch06-twin-q)"],
+same_learner(white_runs, plan.results("ch07-undelayed-fresh"), {}, fresh_seeds=True)
+assert set(plan.experiments["ch07-undelayed-fresh"]["seeds"]).isdisjoint(plan.experiments["ch06-twin-q"]["seeds"])
+
+
+def pooled_statistics(*sides) -> SeedStatistics | None:
+    """SeedStatistics over the seeds of several (results, env_id, step) sides at their step (None if none has any)."""
+    at_step = [statistics_at(results[env_id], step) for results, env_id, step in sides if env_id in results]
+    values = [r for stats_ in at_step if stats_ is not None for r in stats_.returns]
+    return seed_statistics(values) if values else None
+
+
+fresh_side = (plan.results("ch07-undelayed-fresh"), "Hopper-v5", plan.items_of("ch07-undelayed-fresh")[0].steps)
+history_variants = {"no delay, plain (ch06-twin-q, seeds 0-2)": delay_variants["no delay (ch06-twin-q)"],
+                    "no delay, plain (fresh seeds 3-5)": fresh_side,
                     "no delay, history 4 (ch07-history4)": (plan.results("ch07-history4"), "softac/Hopper-history4-v0",
                                                             plan.items_of("ch07-history4")[0].steps),
                     "delay 1, history 4": delay_variants["delay 1, history 4"]}
 print(variant_table(history_variants))
+plain_undelayed = pooled_statistics(delay_variants["no delay (ch06-twin-q)"], fresh_side)  # all six, once run
 history_stats = {label: statistics_at(results[env_id], step) if env_id in results else None
                  for label, (results, env_id, step) in history_variants.items()}
-undelayed_history = history_stats["no delay, history 4 (ch07-history4)"]
-print("the history against the plain observation, both undelayed: "
-      + rank_comparison("history (no delay)", undelayed_history, "plain (no delay)",
-                        history_stats["no delay, plain (ch06-twin-q)"]))
-print("the history with and without the delay: "
-      + rank_comparison("history (no delay)", undelayed_history, "history (delay 1)",
-                        history_stats["delay 1, history 4"]))
-if undelayed_history is not None and undelayed_history.n_seeds == 3:
-    plain_undelayed = history_stats["no delay, plain (ch06-twin-q)"]
-    helped = undelayed_history.worst > plain_undelayed.best
-    print("The reading fixed before the runs: " + (
-        "every history seed ended above every plain seed on the undelayed robot: the wider input helps on its own "
-        "at this budget, which is consistent with the history's lead on the delayed robot (an ordering of three "
-        "seeds, not established at 5%)." if helped else
-        "the history's seeds do not all end above the plain ones on the undelayed robot: its lead on the delayed "
-        "robot is not explained by the wider input at this budget."))
+undelayed_history, delayed_history = (history_stats[label] for label in (
+    "no delay, history 4 (ch07-history4)", "delay 1, history 4"))
+print("1. the delayed history against every plain undelayed seed: "
+      + rank_comparison("history (delay 1)", delayed_history, "plain (no delay)", plain_undelayed))
+print("2. the history against the plain observation, both undelayed: "
+      + rank_comparison("history (no delay)", undelayed_history, "plain (no delay)", plain_undelayed))
+print("described, not a question: the history with and without the delay: "
+      + rank_comparison("history (no delay)", undelayed_history, "history (delay 1)", delayed_history))
+
+
+def holds(stats_, reference) -> bool:  # the criterion fixed above: above, at p <= 0.05
+    return stats_.iqm > reference.iqm and rank_test_p(stats_.returns, reference.returns) <= 0.05
+
+
+if all(experiment_state(plan, name).complete for name in ("ch07-history4", "ch07-undelayed-fresh")):
+    lead_stands, history_helps = holds(delayed_history, plain_undelayed), holds(undelayed_history, plain_undelayed)
+    print("The reading fixed before the follow-up's runs: " + (
+        "the lead is not shown once fresh seeds are drawn (question 1 fails): seed noise is the simpler reading "
+        f"of the delayed history's lead; question 2 {'holds' if history_helps else 'fails'} as its own measurement."
+        if not lead_stands else
+        "the lead stands with fresh seeds and the history helps without the delay too: the wider input helps on its "
+        "own at this budget and accounts for the lead." if history_helps else
+        "the lead stands with fresh seeds, but the history without the delay does not show it: unexplained by these "
+        "runs."))
 else:
-    print("The reading fixed before the runs waits for all three ch07-history4 seeds at 100k.")
+    print("The reading fixed before the follow-up's runs waits for ch07-history4 and ch07-undelayed-fresh to finish.")
 
 # %% [markdown]
 # ## 5. Reusing collected data after the reward changes
@@ -1675,9 +1719,11 @@ else:
 #   the plain observation on the delayed robot (312, 225, 354) ended below every seed without the delay (782, 410,
 #   838), and every seed given the 4-step history (1,498, 1,729, 1,300) above every plain delayed seed: orderings of
 #   three seeds a side ($p = 0.10$ each), the strongest so few seeds can give and not significant at 5%. The
-#   history's seeds also ended above every undelayed seed, which the pending action cannot explain; whether the
-#   wider input helps on its own is a follow-up chosen after these runs were seen (`ch07-history4`, the history
-#   without the delay), pending, its reading fixed in section 4 before its runs.
+#   history's seeds also ended above every undelayed seed, which the pending action cannot explain; the same code's
+#   other undelayed Hopper runs at 100k (pink noise, the filter) reached 474 to 3,140, so seed noise is a plain
+#   reading of that lead. A follow-up chosen after these runs were seen, its reading fixed in section 4 before its
+#   runs (the history without the delay, `ch07-history4`, and three fresh undelayed seeds, `ch07-undelayed-fresh`), is
+#   pending.
 # * **Data reuse**: relabelled rewards equal the new environment's, exactly, and the two continuations of each seed
 #   evaluated the same policy at 0 new steps (equal evaluations). On Hopper asked to run at 1 m/s, reuse is not shown
 #   to pay: at 5k and at 30k new steps the relabelled continuation's seeds overlap both the stale continuation's and
@@ -1696,7 +1742,7 @@ def seeds_overlap(a, b) -> bool:
     return separation_everywhere([(a, b)]) is None
 
 
-PENDING = {"ch07-async-hopper-lead200", "ch07-history4", "ch07-td3-ant"}  # the list's pending
+PENDING = {"ch07-async-hopper-lead200", "ch07-history4", "ch07-td3-ant", "ch07-undelayed-fresh"}  # the list's pending
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
 complete = {name: experiment_state(plan, name).complete for name in CH07}
 if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own results, the list must be up to date
@@ -1749,6 +1795,8 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     assert [round(r) for r in undelayed.returns] == [782, 410, 838]
     assert plain_delayed.best < undelayed.worst and history_delayed.worst > plain_delayed.best
     assert history_delayed.worst > undelayed.best  # the ordering the follow-up's prose starts from
+    spread = pink.returns + lowpass.returns  # "the same code's other undelayed Hopper runs at 100k"
+    assert (round(min(spread)), round(max(spread))) == (474, 3140)
     assert all(math.isclose(rank_test_p(a.returns, b.returns), 0.1) for a, b in (
         (plain_delayed, undelayed), (history_delayed, plain_delayed), (history_delayed, undelayed)))
     # data reuse: the claim not met at either step, the relabelled seeds overlapping both other arms

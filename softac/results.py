@@ -881,7 +881,7 @@ def history_verdict(plain: SeedStatistics | None, stacked: SeedStatistics | None
     if stacked.worst > plain.best:
         text += (f"Read: these seeds point to the history ({strength}): consistent with the "
                  f"pending action, which the plain observation lacks, costing that learner more than the wider input "
-                 f"({widths}) cost the history's.")
+                 f"({widths}) cost the history's, if it cost anything.")
     elif plain.worst > stacked.best:
         text += (f"Read: these seeds point to the plain observation ({strength}), although the "
                  f"delay makes it non-Markovian. The pending action was chosen from the previous observation, one "
@@ -895,17 +895,20 @@ def history_verdict(plain: SeedStatistics | None, stacked: SeedStatistics | None
                  f"small, the pending action having been chosen from an observation one step older. More seeds, or "
                  f"a longer delay, would separate the two if they differ.")
     if undelayed is not None:
-        text += (f" Against SAC without the delay (IQM {undelayed.iqm:,.0f}; IQM gaps {undelayed.iqm - plain.iqm:+,.0f} "
-                 f"for the plain learner and {undelayed.iqm - stacked.iqm:+,.0f} for the history's, positive where "
-                 f"the delay cost return): " + rank_comparison("plain", plain, "undelayed", undelayed) + " "
+        text += (f" Against SAC without the delay (IQM {undelayed.iqm:,.0f}; undelayed minus delayed, IQM gaps "
+                 f"{undelayed.iqm - plain.iqm:+,.0f} for the plain learner, the delay's cost, and "
+                 f"{undelayed.iqm - stacked.iqm:+,.0f} for the history's, where the input differs as well): " + rank_comparison("plain", plain, "undelayed", undelayed) + " "
                  + rank_comparison("history", stacked, "undelayed", undelayed))
-        ahead = [name for name, stats in (("history", stacked), ("plain", plain)) if stats.worst > undelayed.best]
-        if ahead:  # a delayed learner above every undelayed seed: the pending action cannot be why
-            best_ahead = stacked if ahead[0] == "history" else plain
-            text += (f" That the {' and the '.join(ahead)} learner on the delayed robot ended above SAC without any "
-                     f"delay is not what the delay predicts: the undelayed learner lacks no part of the Markov state. "
-                     f"Either something else in the {'wider ' if ahead == ['history'] else ''}input helps (the past "
-                     f"observations and actions, from which the last steps' changes can be read), or so few seeds of "
-                     f"a high-variance task mislead (rank test p = {rank_test_p(best_ahead.returns, undelayed.returns):.2f}"
-                     f"); the same input on the undelayed robot would tell the two apart.")
+        if stacked.worst > undelayed.best:  # the pending action cannot be why: the undelayed learner lacks none
+            text += (f" That the history learner on the delayed robot ended above SAC without any delay is not what "
+                     f"the delay predicts: the undelayed learner lacks no part of the Markov state. Either something "
+                     f"else in the wider input helps (the past observations, from which the last steps' changes can "
+                     f"be read, or the past actions, with which the policy can be autoregressive), or so few seeds of a "
+                     f"high-variance task mislead (rank test p = {rank_test_p(stacked.returns, undelayed.returns):.2f}"
+                     f"); the same input on the undelayed robot, against fresh undelayed seeds, would bear on it.")
+        if plain.worst > undelayed.best:  # the plain learner sees what the undelayed one sees: only the delay differs
+            text += (f" That the plain learner on the delayed robot ended above SAC without any delay, with the same "
+                     f"observation, leaves the delay itself or seed noise as the explanation (rank test p = "
+                     f"{rank_test_p(plain.returns, undelayed.returns):.2f}); a delay hides information, so noise is "
+                     f"the simpler reading.")
     return text

@@ -120,11 +120,11 @@ def test_the_history_verdict_reads_each_outcome_from_the_numbers(plain, stacked,
     assert words in text and "56 numbers in place of 11" in text
     assert sum(phrase in text for phrase in ("point to the history", "point to the plain",
                                              "these seeds do not separate")) == 1  # one reading, not two
-    assert (f"IQM gaps {1250 - np.mean(plain):+,.0f} for the plain learner and {1250 - np.mean(stacked):+,.0f} for "
-            f"the history's") in text  # three seeds: the IQM is the mean
+    assert (f"IQM gaps {1250 - np.mean(plain):+,.0f} for the plain learner, the delay's cost, and "
+            f"{1250 - np.mean(stacked):+,.0f} for the history's") in text  # three seeds: the IQM is the mean
     # the delay's cost is read by the rank test against the undelayed seeds, not from the IQM gap alone
     assert "Every undelayed seed ended above every plain seed" in text
-    assert "is not what the delay predicts" not in text  # no delayed learner above the undelayed one
+    assert "is not what the delay predicts" not in text and "ended above SAC without" not in text  # none above
 
 
 def test_the_history_verdict_flags_a_delayed_learner_above_every_undelayed_seed():
@@ -134,6 +134,10 @@ def test_the_history_verdict_flags_a_delayed_learner_above_every_undelayed_seed(
     assert ("That the history learner on the delayed robot ended above SAC without any delay is not what the delay "
             "predicts") in text and "rank test p = 0.10" in text and "wider input" in text
     assert "the plain learner on the delayed" not in text  # the plain learner stayed below
+    plain_ahead = history_verdict(stats(900.0, 950.0, 1000.0), stats(300.0, 350.0, 400.0), stats(500.0, 600.0, 700.0),
+                                  k=4, obs_dim=11, act_dim=3, control_period_ms=8)
+    assert "That the plain learner on the delayed robot ended above SAC without any delay, with the same" in plain_ahead
+    assert "the history learner on the delayed" not in plain_ahead and "the past actions" not in plain_ahead
 
 
 def test_the_history_verdict_without_two_seeds_a_side_reads_nothing():
@@ -187,6 +191,22 @@ def test_the_chapter_compares_and_measures_what_has_been_committed(monkeypatch, 
     for kind in ("push", "friction", "mass", "terrain"):
         assert f"{kind:<9} SAC: nominal" in text and f"{kind:<9} TD3: nominal" in text
     assert "kept" in text and "has no exported actor yet" not in text
+
+
+def test_the_chapter_reads_the_history_follow_up_by_the_rule_fixed_before_its_runs(monkeypatch, plan):
+    root = _results_with_chapter5(plan)
+    for seed, value in enumerate([500.0, 600.0, 700.0]):  # undelayed, the seeds that prompted the follow-up
+        publish(plan, "ch06-twin-q", seed, BUDGET, value)
+    for seed, value in zip((3, 4, 5), [550.0, 650.0, 750.0]):  # fresh undelayed seeds, as low
+        publish(plan, "ch07-undelayed-fresh", seed, BUDGET, value)
+    for seed, value in enumerate([1500.0, 1600.0, 1700.0]):
+        publish(plan, "ch07-delay1-history4", seed, BUDGET, value)
+        publish(plan, "ch07-history4", seed, BUDGET, value - 100.0)
+    text = run_chapter(CHAPTER, monkeypatch, root)
+    assert "1. the delayed history against every plain undelayed seed: Every history (delay 1) seed ended above" in text
+    assert "over 3 and 6 seeds gives p = 0.024: a difference" in text  # three against six can reach 2/84
+    assert ("The reading fixed before the follow-up's runs: the lead stands with fresh seeds and the history helps "
+            "without the delay too") in text
 
 
 def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(monkeypatch, plan):
