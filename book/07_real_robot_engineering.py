@@ -1530,9 +1530,9 @@ else:
 # that a significant difference. Ant's return pays 1 a step for staying healthy, so an actor that stops walking but
 # stands keeps much of it: the distance walked (the final $x$) is printed beside the return, each as a share of its
 # own nominal value. Neither is a monotone measure of robustness: with less friction or more mass an actor can slide
-# or be carried further than it walks on the nominal robot (a share above 100%). For each perturbation the shares of
-# the two learners' actors are compared by the rank test; the four perturbations reuse the same actors, so their
-# verdicts are not independent and are not pooled.
+# or be carried further than it walks on the nominal robot (a share above 100%). This cell describes; the comparison,
+# by a rule fixed before the TD3 runs, is made on the committed sweep after it. The four perturbations reuse the same
+# actors, so their verdicts are not independent and are not pooled.
 
 # %%
 print(experiment_state(plan, "ch07-td3-ant").note())
@@ -1544,7 +1544,6 @@ if td3_actors and ant_actors:
     sizes_of = {kind: sweep_sizes(kind, largest=not QUICK) for kind in perturb.PERTURBATIONS}
     compared = {label: {seed: robustness(deployed(path), sizes_of, 1 if QUICK else 2) for seed, path in actors.items()}
                 for label, actors in chosen.items()}
-    kept_shares = {}  # perturbation: {learner: SeedStatistics of each actor's kept share}
     fig, axes = plt.subplots(1, 4, figsize=(13, 3), sharey=True)
     for ax, kind in zip(axes, perturb.PERTURBATIONS):
         for colour, (label, by_seed) in zip(("C0", "C3"), compared.items()):
@@ -1565,15 +1564,6 @@ if td3_actors and ant_actors:
             print(f"{kind:<9} {label}: nominal return {means[:, 0].mean():,.0f}, at size {sizes[-1]:g} "
                   f"{means[:, -1].mean():,.0f} ({kept(means, 'return')}); walked {walked[:, 0].mean():.1f} m "
                   f"nominal, {walked[:, 1].mean():.1f} m ({kept(walked, 'distance')}); over {len(by_seed)} actor(s)")
-            if np.all(means[:, 0] > 0):
-                kept_shares.setdefault(kind, {})[label] = seed_statistics(means[:, -1] / means[:, 0])
-            else:
-                print(f"{kind:<9} {label}: an actor's nominal return is not above 0, so its share kept is not "
-                      f"compared")
-        if len(kept_shares.get(kind, {})) == 2:
-            print(f"{kind:<9} share of its own nominal return kept at size {sizes_of[kind][-1]:g}, per actor: "
-                  + rank_comparison("SAC", kept_shares[kind]["SAC"], "TD3", kept_shares[kind]["TD3"],
-                                    above="kept more than"))
         ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
         ax.xaxis.label.set_size(7)
     axes[0].set_ylabel("return")
