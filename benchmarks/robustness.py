@@ -155,6 +155,8 @@ def main():
     parser.add_argument("--png", type=Path, default=Path("runs/robustness/robustness.png"))
     parser.add_argument("--csv", type=Path, default=Path("runs/robustness/robustness.csv"))
     args = parser.parse_args()
+    if args.env != "Ant-v5":  # the perturbations push and weigh Ant's torso; obs[0] is its height only on Ant-v5
+        raise SystemExit(f"the sweep is Ant-v5's (its torso, its healthy band 0.2 <= z <= 1 m), got --env {args.env}")
     if not args.actors:
         raise SystemExit("no actor files given, and none at book/results/mujoco/Ant-v5_seed*_actor.pt")
     torch.set_num_threads(1)

@@ -1124,87 +1124,74 @@ print("plotted:", drawn)
 # little"; it mattered: every plain delayed seed ended below every undelayed one. The history's seeds ended above
 # every plain delayed seed, as the pending action predicts, and also above every seed of SAC without any delay
 # (`ch06-twin-q`, 782, 410 and 838), which it does not: the undelayed learner lacks no part of the Markov state.
-# Three explanations fit. (a) Seed noise: SAC by the same code on the undelayed Hopper reached 2,667, 474 and 3,140
-# with pink noise and 629, 2,484 and 612 behind the filter at the same budget (section 2; both judged within the seed
-# noise of `ch06-twin-q`), so returns of 1,300 to 1,729 lie well inside what this task gives at 100k, and
-# `ch06-twin-q`'s three seeds sit at the low end of it. (b) The past observations: the changes over the last steps
-# can be read from them, though Hopper's observation already carries the joint velocities. (c) The past actions: with
-# them the policy can be autoregressive, choosing each command next to the previous ones. The wider input itself is a
-# small change: the hidden layers stay 256 wide, the first layers take 56 numbers (the critics 59) in place of 11
-# (14), about 11.5k more weights per network, some 16% more parameters. Checked and ruled out as differences of the
-# task: softac normalises no observation, the variant keeps Hopper-v5's reset and its 1,000-step limit, and the delay
-# changes only the first step (a zero command before any action has arrived).
+# Three explanations fit. (a) Seed noise: three seeds a side order two groups by chance one time in ten. Against it,
+# every run of plain SAC with the default configuration on Hopper-v5 at 100k in this book lies below 1,300, the
+# lowest history seed: `ch06-twin-q`'s three and chapter 5's 610, 699 and 1,204 (older code); only other exploration
+# (pink noise, 2,667 and 3,140) or other learners went higher. (b) The past observations: the changes over the last
+# steps can be read from them, though Hopper's observation already carries the joint velocities. (c) The past
+# actions: with them the policy can be autoregressive, choosing each command next to the previous ones. The wider
+# input itself is a small change: the hidden layers stay 256 wide, the first layers take 56 numbers (the critics 59)
+# in place of 11 (14), 11,520 more weights per network, some 16% more parameters. Checked and ruled out as
+# differences of the task: SAC here normalises no observation, the variant keeps Hopper-v5's reset and its 1,000-step
+# limit, and beyond the one-step lag the delay adds only a zero command at the first step.
 #
-# #### A follow-up, chosen after these runs were seen: the same history without the delay
+# #### A follow-up, chosen after these runs were seen: fresh seeds, and the history without the delay
 #
-# `ch07-history4` trains SAC with the same 4-step history on the undelayed Hopper (`softac/Hopper-history4-v0`),
-# seeds 0-2, and `ch07-undelayed-fresh` plain SAC on Hopper-v5 with fresh seeds 3-5 and `ch06-twin-q`'s
-# configuration: the seeds that prompted the question cannot answer it alone (a group picked for looking low tends
-# to look higher when drawn again). The undelayed plain side then has six seeds, and three against six can reach
-# $p = 2/84 \approx 0.024$, two-sided. The reading is fixed here, before those runs, on two questions:
+# Three experiments of three seeds, none of them seen before the rule below was written: `ch07-delay1-history4-fresh`
+# (the delayed history again, seeds 3-5), `ch07-undelayed-fresh` (plain SAC on Hopper-v5, seeds 3-5, `ch06-twin-q`'s
+# configuration) and `ch07-history4` (the history on the undelayed Hopper, `softac/Hopper-history4-v0`, seeds 0-2).
+# The seeds that prompted the question cannot answer it: a group noticed for looking high (or low) tends to look less
+# so when drawn again. Each question compares unseen seeds only, and asks for complete separation in the direction
+# stated here, before the runs: with three seeds a side and one distribution, every seed of one group above every
+# seed of the other happens with probability $1/\binom{6}{3} = 0.05$, so that is a one-sided test at 5%.
 #
-# 1. Does the delayed history's lead over the undelayed learner stand with fresh seeds? `ch07-delay1-history4`
-#    against all six plain undelayed seeds, rank test, $p \le 0.05$ with the history above.
-# 2. Does the history help without the delay? `ch07-history4` against the same six, the same criterion.
+# 1. Does the delayed history's lead over the undelayed learner come back with fresh seeds? Every
+#    `ch07-delay1-history4-fresh` seed above every `ch07-undelayed-fresh` seed.
+# 2. Does the history help without the delay? Every `ch07-history4` seed above every `ch07-undelayed-fresh` seed.
 #
-# If 1 fails, the lead is not shown once fresh seeds are drawn, and seed noise is the simpler reading, whatever 2
-# says (2 is reported as its own measurement). If 1 and 2 both hold, the wider input helps on its own at this budget
-# and accounts for the lead. If 1 holds and 2 fails, the lead stands unexplained by these runs. The follow-up cannot
-# tell past observations from past actions (b from c); a history of actions alone would. Chosen after the data, it
-# can suggest and not confirm.
+# If both hold, the history helps on its own at this budget, which is consistent with its lead on the delayed robot.
+# If 1 holds and 2 fails, the lead comes back but the history without the delay does not show it: unexplained by
+# these runs. If 1 fails, the lead is not shown again; with three seeds a side that is weak evidence of its absence.
+# The follow-up cannot tell past observations from past actions (b from c); a history of actions alone would.
 
 # %%
-for name in ("ch07-history4", "ch07-undelayed-fresh"):
+FOLLOW_UP = ("ch07-delay1-history4-fresh", "ch07-undelayed-fresh", "ch07-history4")
+for name in FOLLOW_UP:
     print(experiment_state(plan, name).note())
     assert plan.items_of(name)[0].steps == REFERENCE_STEPS
 same_learner(white_runs, plan.results("ch07-history4"), {})
 same_learner(white_runs, plan.results("ch07-undelayed-fresh"), {}, fresh_seeds=True)
-assert set(plan.experiments["ch07-undelayed-fresh"]["seeds"]).isdisjoint(plan.experiments["ch06-twin-q"]["seeds"])
-
-
-def pooled_statistics(*sides) -> SeedStatistics | None:
-    """SeedStatistics over the seeds of several (results, env_id, step) sides at their step (None if none has any)."""
-    at_step = [statistics_at(results[env_id], step) for results, env_id, step in sides if env_id in results]
-    values = [r for stats_ in at_step if stats_ is not None for r in stats_.returns]
-    return seed_statistics(values) if values else None
-
-
-fresh_side = (plan.results("ch07-undelayed-fresh"), "Hopper-v5", plan.items_of("ch07-undelayed-fresh")[0].steps)
-history_variants = {"no delay, plain (ch06-twin-q, seeds 0-2)": delay_variants["no delay (ch06-twin-q)"],
-                    "no delay, plain (fresh seeds 3-5)": fresh_side,
-                    "no delay, history 4 (ch07-history4)": (plan.results("ch07-history4"), "softac/Hopper-history4-v0",
-                                                            plan.items_of("ch07-history4")[0].steps),
-                    "delay 1, history 4": delay_variants["delay 1, history 4"]}
-print(variant_table(history_variants))
-plain_undelayed = pooled_statistics(delay_variants["no delay (ch06-twin-q)"], fresh_side)  # all six, once run
-history_stats = {label: statistics_at(results[env_id], step) if env_id in results else None
-                 for label, (results, env_id, step) in history_variants.items()}
-undelayed_history, delayed_history = (history_stats[label] for label in (
-    "no delay, history 4 (ch07-history4)", "delay 1, history 4"))
-print("1. the delayed history against every plain undelayed seed: "
-      + rank_comparison("history (delay 1)", delayed_history, "plain (no delay)", plain_undelayed))
-print("2. the history against the plain observation, both undelayed: "
-      + rank_comparison("history (no delay)", undelayed_history, "plain (no delay)", plain_undelayed))
-print("described, not a question: the history with and without the delay: "
-      + rank_comparison("history (no delay)", undelayed_history, "history (delay 1)", delayed_history))
-
-
-def holds(stats_, reference) -> bool:  # the criterion fixed above: above, at p <= 0.05
-    return stats_.iqm > reference.iqm and rank_test_p(stats_.returns, reference.returns) <= 0.05
-
-
-if all(experiment_state(plan, name).complete for name in ("ch07-history4", "ch07-undelayed-fresh")):
-    lead_stands, history_helps = holds(delayed_history, plain_undelayed), holds(undelayed_history, plain_undelayed)
+same_learner(white_runs, plan.results("ch07-delay1-history4-fresh"), {}, fresh_seeds=True)
+seen_seeds = set(plan.experiments["ch07-delay1-history4"]["seeds"]) | set(plan.experiments["ch06-twin-q"]["seeds"])
+for name in ("ch07-delay1-history4-fresh", "ch07-undelayed-fresh"):
+    assert seen_seeds.isdisjoint(plan.experiments[name]["seeds"]), "fresh seeds"
+follow_up_variants = {
+    "delay 1, history 4, fresh seeds": (plan.results("ch07-delay1-history4-fresh"), "softac/Hopper-delay1-history4-v0"),
+    "no delay, plain, fresh seeds": (plan.results("ch07-undelayed-fresh"), "Hopper-v5"),
+    "no delay, history 4": (plan.results("ch07-history4"), "softac/Hopper-history4-v0")}
+follow_up_variants = {label: (results, env_id, REFERENCE_STEPS) for label, (results, env_id) in follow_up_variants.items()}
+print(variant_table(follow_up_variants))
+follow_up = {label: statistics_at(results[env_id], step) if env_id in results else None
+             for label, (results, env_id, step) in follow_up_variants.items()}
+follow_up_done = all(experiment_state(plan, name).complete for name in FOLLOW_UP)
+interim = "" if follow_up_done else "(interim, not the reading: the follow-up is not complete) "
+fresh_plain = follow_up["no delay, plain, fresh seeds"]
+for number, label, short in ((1, "delay 1, history 4, fresh seeds", "fresh delayed-history"),
+                             (2, "no delay, history 4", "undelayed-history")):
+    print(f"{number}. {interim}" + rank_comparison(short, follow_up[label], "fresh plain undelayed", fresh_plain))
+if follow_up_done:
+    assert all(stats_.n_seeds == 3 for stats_ in follow_up.values()), "three finite seeds each"
+    lead_again, history_helps = (follow_up[label].worst > fresh_plain.best
+                                 for label in ("delay 1, history 4, fresh seeds", "no delay, history 4"))
     print("The reading fixed before the follow-up's runs: " + (
-        "the lead is not shown once fresh seeds are drawn (question 1 fails): seed noise is the simpler reading "
-        f"of the delayed history's lead; question 2 {'holds' if history_helps else 'fails'} as its own measurement."
-        if not lead_stands else
-        "the lead stands with fresh seeds and the history helps without the delay too: the wider input helps on its "
-        "own at this budget and accounts for the lead." if history_helps else
-        "the lead stands with fresh seeds, but the history without the delay does not show it: unexplained by these "
-        "runs."))
+        "the lead is not shown again with fresh seeds (question 1 fails), weak evidence with three seeds a side; "
+        f"question 2 {'holds' if history_helps else 'fails'}, reported as its own measurement." if not lead_again else
+        "the lead comes back with fresh seeds and the history helps without the delay too (one-sided p = 0.05 "
+        "each): consistent with the history helping on its own at this budget." if history_helps else
+        "the lead comes back with fresh seeds (one-sided p = 0.05), but the history without the delay does not "
+        "show it: unexplained by these runs."))
 else:
-    print("The reading fixed before the follow-up's runs waits for ch07-history4 and ch07-undelayed-fresh to finish.")
+    print("The reading fixed before the follow-up's runs waits for " + ", ".join(FOLLOW_UP) + " to finish.")
 
 # %% [markdown]
 # ## 5. Reusing collected data after the reward changes
@@ -1590,11 +1577,11 @@ else:
 # What is compared, and where, was fixed before the TD3 runs were in. Per perturbation, at its largest size, each
 # actor's share of its own nominal return, by the rank test over three actors a side, provided that size lowered
 # every actor's return (every share at most 1). A share is only as steady as the nominal return under it: chapter 5's
-# SAC actors earn 178 to 850 on the nominal robot, most of their episodes ending early, and a perturbation that keeps
-# such an actor in its band (a heavier body jumps less high) lifts its share above 1, which is not robustness but a
-# weakness of the nominal policy. Where a share exceeds 1 the verdict compares the returns at that size instead, both
-# learners earning them on the same robot. The other sizes are description: four perturbations times four sizes give
-# sixteen rank tests on the same six actors, none of which can reach $p < 0.10$.
+# SAC actors earn a few hundred on the nominal robot (printed below), many of their episodes ending early, and a
+# perturbation that keeps such an actor in its band (a heavier body jumps less high) lifts its share above 1, which
+# is not robustness but a weakness of the nominal policy. Where a share exceeds 1 the verdict compares the returns at
+# that size instead: which learner does better on the perturbed robot, not which is more robust. Each verdict is at
+# best $p = 0.10$ (three actors a side), not significant at 5%; the other twelve sizes are description.
 
 # %%
 SWEEP = Path(plan.results_root) / "robustness" / "ant.csv"  # benchmarks/robustness.py, committed
@@ -1618,7 +1605,8 @@ if {"sac", "td3"} <= set(sweep):
         kept = {label: c.kept() for label, c in by_learner.items()} if nominal_ok else None
         print(f"\n{kind}: {perturb.PERTURBATIONS[kind].label}")
         print(f"{'size':>6} {'SAC return':>20} {'ended early':>12} {'TD3 return':>20} {'ended early':>12} "
-              f"{'SAC kept':>9} {'TD3 kept':>9} {'p (kept)':>9}")
+              f"{'SAC kept':>9} {'TD3 kept':>9} {'p (kept)':>9}   (kept: the median actor's; p: '-' where a share "
+              f"exceeds 100%)")
         for i, size in enumerate(sizes):
             line = f"{size:>6g}"
             for c in by_learner.values():
@@ -1627,7 +1615,9 @@ if {"sac", "td3"} <= set(sweep):
                          f"{c.terminated[:, i].sum():>3} ({c.terminated_high[:, i].sum():>2} high)")
             if kept is not None:  # the median actor's share: a mean of three follows its weakest denominator
                 line += f" {np.median(kept['SAC'][:, i]):>9.0%} {np.median(kept['TD3'][:, i]):>9.0%}"
-                line += f" {'-' if size == 0 else format(rank_test_p(kept['SAC'][:, i], kept['TD3'][:, i]), '.2f'):>9}"
+                raised = any(np.any(shares[:, i] > 1) for shares in kept.values())  # not robustness: no test
+                p_text = "-" if size == 0 or raised else f"{rank_test_p(kept['SAC'][:, i], kept['TD3'][:, i]):.2f}"
+                line += f" {p_text:>9}"
             print(line)
         largest = -1  # the verdict's size, fixed before the TD3 runs
         if kept is None:
@@ -1644,7 +1634,8 @@ if {"sac", "td3"} <= set(sweep):
             raised = {label: [f"{v:.0%}" for v in shares[:, largest] if v > 1] for label, shares in kept.items()}
             print(f"at size {sizes[largest]:g} some actor's return rose above its nominal one (shares above 100%: "
                   + "; ".join(f"{label} {', '.join(v)}" for label, v in raised.items() if v)
-                  + "): the share does not measure robustness there; the returns at that size: "
+                  + "): the share does not measure robustness there; the returns on the perturbed robot, which say "
+                  "which learner does better there and not which is more robust: "
                   + rank_comparison("SAC", stats_["SAC"], "TD3", stats_["TD3"]))
         for colour, (label, c) in zip(("C0", "C3"), by_learner.items()):
             for ax, values in zip(axes[:, column], (c.returns, c.x_final)):
@@ -1709,11 +1700,11 @@ else:
 #   the plain observation on the delayed robot (312, 225, 354) ended below every seed without the delay (782, 410,
 #   838), and every seed given the 4-step history (1,498, 1,729, 1,300) above every plain delayed seed: orderings of
 #   three seeds a side ($p = 0.10$ each), the strongest so few seeds can give and not significant at 5%. The
-#   history's seeds also ended above every undelayed seed, which the pending action cannot explain; the same code's
-#   other undelayed Hopper runs at 100k (pink noise, the filter) reached 474 to 3,140, so seed noise is a plain
-#   reading of that lead. A follow-up chosen after these runs were seen, its reading fixed in section 4 before its
-#   runs (the history without the delay, `ch07-history4`, and three fresh undelayed seeds, `ch07-undelayed-fresh`), is
-#   pending.
+#   history's seeds also ended above every undelayed seed, which the pending action cannot explain, and above every
+#   run of plain SAC with the default configuration on Hopper-v5 at 100k in this book. Seed noise is not ruled out
+#   (three seeds a side order two groups by chance one time in ten). A follow-up chosen after these runs were seen,
+#   its rule fixed in section 4 before its runs (fresh seeds of the delayed history and of plain SAC, and the history
+#   without the delay), is pending.
 # * **Data reuse**: relabelled rewards equal the new environment's, exactly, and the two continuations of each seed
 #   evaluated the same policy at 0 new steps (equal evaluations). On Hopper asked to run at 1 m/s, reuse is not shown
 #   to pay: at 5k and at 30k new steps the relabelled continuation's seeds overlap both the stale continuation's and
@@ -1732,7 +1723,8 @@ def seeds_overlap(a, b) -> bool:
     return separation_everywhere([(a, b)]) is None
 
 
-PENDING = {"ch07-async-hopper-lead200", "ch07-history4", "ch07-td3-ant", "ch07-undelayed-fresh"}  # the list's pending
+PENDING = {"ch07-async-hopper-lead200", "ch07-delay1-history4-fresh", "ch07-history4", "ch07-td3-ant",
+           "ch07-undelayed-fresh"}  # the list's pending
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
 complete = {name: experiment_state(plan, name).complete for name in CH07}
 if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own results, the list must be up to date
@@ -1785,8 +1777,8 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     assert [round(r) for r in undelayed.returns] == [782, 410, 838]
     assert plain_delayed.best < undelayed.worst and history_delayed.worst > plain_delayed.best
     assert history_delayed.worst > undelayed.best  # the ordering the follow-up's prose starts from
-    spread = pink.returns + lowpass.returns  # "the same code's other undelayed Hopper runs at 100k"
-    assert (round(min(spread)), round(max(spread))) == (474, 3140)
+    plain_hopper = statistics_at(plan.results("ch05-robots-100k")["Hopper-v5"], REFERENCE_STEPS)  # chapter 5's
+    assert history_delayed.worst > max(plain_hopper.best, undelayed.best)  # "every run of plain SAC ... at 100k"
     assert all(math.isclose(rank_test_p(a.returns, b.returns), 0.1) for a, b in (
         (plain_delayed, undelayed), (history_delayed, plain_delayed), (history_delayed, undelayed)))
     # data reuse: the claim not met at either step, the relabelled seeds overlapping both other arms

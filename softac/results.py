@@ -290,6 +290,11 @@ def rank_comparison(name_a: str, a: SeedStatistics | None, name_b: str, b: SeedS
                            f"is not significant at 5%.")
         return text + (f"and the exact two-sided Mann-Whitney test over {a.n_seeds} and {b.n_seeds} seeds gives "
                        f"p = {p:.3f}: a difference on this machine at this step.")
+    if p <= 0.05:  # possible with more seeds: one or two crossings and still an ordering at 5%
+        higher = name_a if a.iqm > b.iqm else name_b
+        return (f"{name_a}'s and {name_b}'s seeds overlap ({name_b}: IQM {_figure(b.iqm)}, {_figure(b.worst)} to "
+                f"{_figure(b.best)}), yet the exact two-sided Mann-Whitney test over {a.n_seeds} and {b.n_seeds} "
+                f"seeds gives p = {p:.3f}: {higher} ranks higher, a difference at 5% without a complete separation.")
     return (f"{name_a}'s and {name_b}'s seeds overlap ({name_b}: IQM {_figure(b.iqm)}, {_figure(b.worst)} to "
             f"{_figure(b.best)}; Mann-Whitney p = {p:.2f}): these seeds do not order the two.")
 
@@ -899,14 +904,21 @@ def history_verdict(plain: SeedStatistics | None, stacked: SeedStatistics | None
                  f"{undelayed.iqm - plain.iqm:+,.0f} for the plain learner, the delay's cost, and "
                  f"{undelayed.iqm - stacked.iqm:+,.0f} for the history's, where the input differs as well): " + rank_comparison("plain", plain, "undelayed", undelayed) + " "
                  + rank_comparison("history", stacked, "undelayed", undelayed))
-        if stacked.worst > undelayed.best:  # the pending action cannot be why: the undelayed learner lacks none
+        both_ahead = undelayed.n_seeds >= 2 and min(stacked.worst, plain.worst) > undelayed.best
+        if both_ahead:  # what the two delayed learners share is the low undelayed seeds
+            text += (f" Both delayed learners ended above SAC without any delay, which no account of the delay "
+                     f"predicts: the low undelayed seeds are what the two comparisons share, so seed noise is the "
+                     f"first reading (rank test p = {rank_test_p(plain.returns, undelayed.returns):.2f} for the "
+                     f"plain learner).")
+        elif undelayed.n_seeds >= 2 and stacked.worst > undelayed.best:  # the undelayed learner lacks no state
             text += (f" That the history learner on the delayed robot ended above SAC without any delay is not what "
                      f"the delay predicts: the undelayed learner lacks no part of the Markov state. Either something "
                      f"else in the wider input helps (the past observations, from which the last steps' changes can "
                      f"be read, or the past actions, with which the policy can be autoregressive), or so few seeds of a "
-                     f"high-variance task mislead (rank test p = {rank_test_p(stacked.returns, undelayed.returns):.2f}"
-                     f"); the same input on the undelayed robot, against fresh undelayed seeds, would bear on it.")
-        if plain.worst > undelayed.best:  # the plain learner sees what the undelayed one sees: only the delay differs
+                     f"high-variance task mislead (rank test p = "
+                     f"{rank_test_p(stacked.returns, undelayed.returns):.2f}); the same input on the undelayed robot, "
+                     f"against fresh undelayed seeds, would bear on it.")
+        elif undelayed.n_seeds >= 2 and plain.worst > undelayed.best:  # the same observation: only the delay differs
             text += (f" That the plain learner on the delayed robot ended above SAC without any delay, with the same "
                      f"observation, leaves the delay itself or seed noise as the explanation (rank test p = "
                      f"{rank_test_p(plain.returns, undelayed.returns):.2f}); a delay hides information, so noise is "

@@ -138,6 +138,13 @@ def test_the_history_verdict_flags_a_delayed_learner_above_every_undelayed_seed(
                                   k=4, obs_dim=11, act_dim=3, control_period_ms=8)
     assert "That the plain learner on the delayed robot ended above SAC without any delay, with the same" in plain_ahead
     assert "the history learner on the delayed" not in plain_ahead and "the past actions" not in plain_ahead
+    both = history_verdict(stats(900.0, 950.0, 1000.0), stats(1300.0, 1350.0, 1400.0), stats(500.0, 600.0, 700.0),
+                           k=4, obs_dim=11, act_dim=3, control_period_ms=8)
+    assert "Both delayed learners ended above SAC without any delay" in both and "seed noise is the first" in both
+    assert "That the history learner" not in both and "That the plain learner" not in both  # one reading, not two
+    one_undelayed = history_verdict(stats(300.0, 350.0, 400.0), stats(1300.0, 1350.0, 1400.0), stats(500.0),
+                                    k=4, obs_dim=11, act_dim=3, control_period_ms=8)
+    assert "ended above SAC without" not in one_undelayed  # one undelayed seed: no ordering read
 
 
 def test_the_history_verdict_without_two_seeds_a_side_reads_nothing():
@@ -197,16 +204,17 @@ def test_the_chapter_reads_the_history_follow_up_by_the_rule_fixed_before_its_ru
     root = _results_with_chapter5(plan)
     for seed, value in enumerate([500.0, 600.0, 700.0]):  # undelayed, the seeds that prompted the follow-up
         publish(plan, "ch06-twin-q", seed, BUDGET, value)
-    for seed, value in zip((3, 4, 5), [550.0, 650.0, 750.0]):  # fresh undelayed seeds, as low
+        publish(plan, "ch07-delay1-history4", seed, BUDGET, value + 1000.0)
+        publish(plan, "ch07-history4", seed, BUDGET, value + 50.0)  # overlaps the fresh plain seeds: 2 fails
+    for seed, value in zip((3, 4, 5), [550.0, 650.0, 750.0]):
         publish(plan, "ch07-undelayed-fresh", seed, BUDGET, value)
-    for seed, value in enumerate([1500.0, 1600.0, 1700.0]):
-        publish(plan, "ch07-delay1-history4", seed, BUDGET, value)
-        publish(plan, "ch07-history4", seed, BUDGET, value - 100.0)
+        publish(plan, "ch07-delay1-history4-fresh", seed, BUDGET, value + 900.0)  # the lead again: 1 holds
     text = run_chapter(CHAPTER, monkeypatch, root)
-    assert "1. the delayed history against every plain undelayed seed: Every history (delay 1) seed ended above" in text
-    assert "over 3 and 6 seeds gives p = 0.024: a difference" in text  # three against six can reach 2/84
-    assert ("The reading fixed before the follow-up's runs: the lead stands with fresh seeds and the history helps "
-            "without the delay too") in text
+    assert "1. Every fresh delayed-history seed ended above every fresh plain undelayed seed" in text
+    assert "2. undelayed-history's and fresh plain undelayed's seeds overlap" in text
+    assert "(interim" not in text
+    assert ("The reading fixed before the follow-up's runs: the lead comes back with fresh seeds (one-sided p = 0.05), "
+            "but the history without the delay does not show it") in text
 
 
 def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(monkeypatch, plan):

@@ -310,6 +310,8 @@ def test_the_rank_comparison_names_both_learners_and_never_calls_three_seeds_sig
     assert apart.startswith("Every SAC seed ended above every TD3 seed") and "p = 0.10" in apart
     assert "not significant at 5%" in apart
     assert rank_comparison("TD3", td3, "SAC", sac).startswith("Every SAC seed ended above every TD3 seed")
+    crossed = rank_comparison("A", seed_statistics([5.5, 11.0, 12.0]), "B", seed_statistics([1.0, 2, 3, 4, 5, 6]))
+    assert "seeds overlap" in crossed and "p = 0.048" in crossed and "A ranks higher, a difference at 5%" in crossed
     jitter = rank_comparison("filtered", td3, "white", sac, above="lay above")  # a measure, not a final return
     assert jitter.startswith("Every white seed lay above every filtered seed")
     mixed = rank_comparison("SAC", sac, "DDPG", seed_statistics([-155.0, -400.0, -140.0]))
