@@ -1712,9 +1712,16 @@ else:
 #   met. All three arms stay far below what holding 1 m/s for a whole episode would earn (about 1,000): at 30k new
 #   steps their IQMs are 115, 93 and 88. In 30k steps none has learned the new task, and whether reuse pays is left
 #   to a longer continuation.
-# * **Robustness**: one SAC Ant actor's returns under each perturbation, a few episodes each: a description of that
-#   actor. The SAC-against-TD3 comparison, which bears on the source's credit to entropy maximisation without
-#   isolating it, is pending.
+# * **Robustness**: in the committed sweep (three actors of each learner trained on the nominal Ant, every size, ten
+#   episodes each), by the rule fixed before the TD3 runs, no perturbation orders SAC's and TD3's actors. At the
+#   strongest pushes (64 N) and the roughest terrain (0.4 m) every actor's return fell, and the shares of their own
+#   nominal return that the two learners' actors kept overlap ($p = 0.70$ and $1.00$); at the largest friction cut and
+#   mass increase some actors earned more than on the nominal robot, and their returns there overlap too ($p = 1.00$
+#   and $0.40$). Three actors a side could at best give $p = 0.10$: nothing is concluded about robustness, and nothing
+#   about entropy, which TD3 does not isolate. At 100k steps both learners' Ant actors are weak, and their episodes
+#   that end early almost all end with the torso rising out of its band (369 of 376: a jump or a flip, not a fall);
+#   with more mass or less friction both leave it less often and earn more, and one TD3 actor (seed 2) earns its
+#   nominal return by standing almost still (about 2 m walked).
 # * **The real robots' hours** of the source are its own; nothing here reproduces them.
 
 # %%
@@ -1723,8 +1730,7 @@ def seeds_overlap(a, b) -> bool:
     return separation_everywhere([(a, b)]) is None
 
 
-PENDING = {"ch07-async-hopper-lead200", "ch07-delay1-history4-fresh", "ch07-history4", "ch07-td3-ant",
-           "ch07-undelayed-fresh"}  # the list's pending
+PENDING = {"ch07-async-hopper-lead200", "ch07-delay1-history4-fresh", "ch07-history4", "ch07-undelayed-fresh"}  # the list's pending
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
 complete = {name: experiment_state(plan, name).complete for name in CH07}
 if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own results, the list must be up to date
@@ -1788,6 +1794,28 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
                    for other in ("stale continuation", "fresh start"))
         assert all(stats_.best < 200 for stats_ in reuse_stats[at].values())  # far below about 1,000
     assert [round(reuse_stats[new_steps][label].iqm) for label in reuse_arms] == [115, 93, 88]
+    # robustness: the committed sweep and the verdicts of the rule fixed before the TD3 runs
+    assert {"sac", "td3"} <= set(sweep) and all(len(c.actors) == 3 and c.episodes == 10
+                                                for by_kind in sweep.values() for c in by_kind.values())
+    assert {kind: what for kind, (what, _) in sweep_verdicts.items()} == {
+        "push": "kept share", "friction": "return", "mass": "return", "terrain": "kept share"}
+    for kind, (_, verdict) in sweep_verdicts.items():
+        assert seeds_overlap(verdict["SAC"].returns, verdict["TD3"].returns), kind
+    assert {kind: round(rank_test_p(v["SAC"].returns, v["TD3"].returns), 2) for kind, (_, v) in
+            sweep_verdicts.items()} == {"push": 0.7, "friction": 1.0, "mass": 0.4, "terrain": 1.0}
+    ended = [(c.terminated[:, c.sizes != 0].sum() + (kind == "push") * c.terminated[:, c.sizes == 0].sum(),
+              c.terminated_high[:, c.sizes != 0].sum() + (kind == "push") * c.terminated_high[:, c.sizes == 0].sum())
+             for by_kind in sweep.values() for kind, c in by_kind.items()]  # the nominal rows counted once
+    assert tuple(map(int, np.sum(ended, axis=0))) == (376, 369)
+    for by_kind in sweep.values():  # "both leave it less often and earn more"
+        for kind in ("friction", "mass"):
+            c = by_kind[kind]
+            nominal = c.sizes == 0
+            assert c.returns[:, -1].mean() > c.returns[:, nominal].mean()
+            assert c.terminated[:, -1].sum() < c.terminated[:, nominal].sum()
+    standing = sweep["td3"]["push"]
+    assert standing.actors[2].endswith("ch07_td3_ant/Ant-v5_seed2_actor.pt")
+    assert standing.x_final[2, standing.sizes == 0] < 3 and standing.returns[2, standing.sizes == 0] > 800
     # deployment: the committed benchmark
     assert LATENCY.exists(), "the list cites benchmarks/latency.py's committed figures"
     figures = json.loads(LATENCY.read_text())["latency"]
