@@ -1565,9 +1565,12 @@ else:
 # ### The committed sweep: every size, ten episodes
 #
 # The cell above is a look that fits in a notebook's minutes. The measurement behind this section's verdict is
-# `benchmarks/robustness.py`, run once over all six actors (chapter 5's SAC, `ch07-td3-ant`'s TD3), every size of
-# every perturbation, ten episodes each from the same start states, its table committed as
-# `book/results/robustness/ant.csv`:
+# `benchmarks/robustness.py` over all six actors (chapter 5's SAC, `ch07-td3-ant`'s TD3), every size of every
+# perturbation, ten episodes each from the same start states, its table committed as
+# `book/results/robustness/ant.csv`. It was run in three invocations while the TD3 runs finished (SAC's three actors,
+# TD3's seeds 0 and 1, TD3's seed 2), their rows joined in that order and the committed figure drawn from the joined
+# rows by the benchmark's own `plot`: each actor is measured on its own, from start states that do not depend on the
+# actor, so this equals the single command
 # `OMP_NUM_THREADS=1 MUJOCO_GL=egl python benchmarks/robustness.py book/results/mujoco/Ant-v5_seed*_actor.pt
 # book/results/ch07_td3_ant/Ant-v5_seed*_actor.pt --episodes 10 --csv book/results/robustness/ant.csv
 # --png book/results/robustness/ant.png`. Each actor's return at a size is the mean of its ten episodes. An episode
@@ -1576,10 +1579,11 @@ else:
 #
 # What is compared, and where, was fixed before the TD3 runs were in. Per perturbation, at its largest size, each
 # actor's share of its own nominal return, by the rank test over three actors a side, provided that size lowered
-# every actor's return (every share at most 1). A share is only as steady as the nominal return under it: chapter 5's
-# SAC actors earn a few hundred on the nominal robot (printed below), many of their episodes ending early, and a
-# perturbation that keeps such an actor in its band (a heavier body jumps less high) lifts its share above 1, which
-# is not robustness but a weakness of the nominal policy. Where a share exceeds 1 the verdict compares the returns at
+# every actor's return (every share at most 1). A share is only as steady as the nominal return under it: both
+# learners' actors earn between about 360 and 890 on the nominal robot (printed below), and for five of the six, 4 to
+# 8 of 10 nominal episodes end early; a perturbation that keeps such an actor in its band (perhaps a heavier body
+# leaves the ground less: a guess, not measured) lifts its share above 1, which is not robustness but a weakness of
+# the nominal policy. Where a share exceeds 1 the verdict compares the returns at
 # that size instead: which learner does better on the perturbed robot, not which is more robust. Each verdict is at
 # best $p = 0.10$ (three actors a side), not significant at 5%; the other twelve sizes are description.
 
@@ -1587,6 +1591,7 @@ else:
 SWEEP = Path(plan.results_root) / "robustness" / "ant.csv"  # benchmarks/robustness.py, committed
 sweep = perturb.read_sweep(SWEEP) if SWEEP.exists() else {}
 sweep_verdicts = {}  # perturbation: (what was compared, {"SAC": SeedStatistics, "TD3": ...}) at its largest size
+sweep_described = []  # (perturbation, size, what, higher) where the rule, applied at another size, separates
 if {"sac", "td3"} <= set(sweep):
     learners = {"SAC": sweep["sac"], "TD3": sweep["td3"]}
     for label, by_kind in learners.items():
@@ -1619,13 +1624,22 @@ if {"sac", "td3"} <= set(sweep):
                 p_text = "-" if size == 0 or raised else f"{rank_test_p(kept['SAC'][:, i], kept['TD3'][:, i]):.2f}"
                 line += f" {p_text:>9}"
             print(line)
+        for i in range(len(sizes) - 1) if kept is not None else ():  # the rule at the other sizes: description
+            if sizes[i] == 0:
+                continue
+            shares_fell = all(np.all(shares[:, i] <= 1) for shares in kept.values())
+            measure = {label: (kept[label][:, i] if shares_fell else c.returns[:, i]) for label, c in by_learner.items()}
+            if separation_everywhere([(measure["SAC"], measure["TD3"])]) is not None:
+                higher = "SAC" if measure["SAC"].min() > measure["TD3"].max() else "TD3"
+                sweep_described.append((kind, float(sizes[i]), "kept share" if shares_fell else "return", higher))
         largest = -1  # the verdict's size, fixed before the TD3 runs
         if kept is None:
             print(f"a nominal return not above 0: no share of it is defined, and {kind} is not compared")
         elif all(np.all(shares[:, largest] <= 1) for shares in kept.values()):
             stats_ = {label: seed_statistics(shares[:, largest]) for label, shares in kept.items()}
             sweep_verdicts[kind] = ("kept share", stats_)
-            print(f"at size {sizes[largest]:g}, every actor's return lowered; its share of its own nominal return: "
+            print(f"at size {sizes[largest]:g}, every actor's return lowered; its share of its own nominal return "
+                  f"(SAC: IQM {stats_['SAC'].iqm:.2f}): "
                   + rank_comparison("SAC", stats_["SAC"], "TD3", stats_["TD3"],
                                     above="kept a larger share of its nominal return than"))
         else:
@@ -1635,7 +1649,7 @@ if {"sac", "td3"} <= set(sweep):
             print(f"at size {sizes[largest]:g} some actor's return rose above its nominal one (shares above 100%: "
                   + "; ".join(f"{label} {', '.join(v)}" for label, v in raised.items() if v)
                   + "): the share does not measure robustness there; the returns on the perturbed robot, which say "
-                  "which learner does better there and not which is more robust: "
+                  f"which learner does better there and not which is more robust (SAC: IQM {stats_['SAC'].iqm:,.0f}): "
                   + rank_comparison("SAC", stats_["SAC"], "TD3", stats_["TD3"]))
         for colour, (label, c) in zip(("C0", "C3"), by_learner.items()):
             for ax, values in zip(axes[:, column], (c.returns, c.x_final)):
@@ -1650,6 +1664,9 @@ if {"sac", "td3"} <= set(sweep):
                  "shaded: worst to best)", fontsize=9)
     plt.tight_layout()
     plt.show()
+    print("\nthe same rule at the twelve other sizes, a description (twelve looks, each p >= 0.10): complete "
+          "separations at " + (", ".join(f"{kind} {size:g} ({what}, {higher} above)" for kind, size, what, higher
+                                         in sweep_described) or "none"))
 else:
     print(f"{SWEEP} holds no sweep of both learners yet ({sorted(sweep) or 'no file'}): the robustness "
           f"comparison is not made")
@@ -1713,15 +1730,20 @@ else:
 #   steps their IQMs are 115, 93 and 88. In 30k steps none has learned the new task, and whether reuse pays is left
 #   to a longer continuation.
 # * **Robustness**: in the committed sweep (three actors of each learner trained on the nominal Ant, every size, ten
-#   episodes each), by the rule fixed before the TD3 runs, no perturbation orders SAC's and TD3's actors. At the
-#   strongest pushes (64 N) and the roughest terrain (0.4 m) every actor's return fell, and the shares of their own
-#   nominal return that the two learners' actors kept overlap ($p = 0.70$ and $1.00$); at the largest friction cut and
-#   mass increase some actors earned more than on the nominal robot, and their returns there overlap too ($p = 1.00$
-#   and $0.40$). Three actors a side could at best give $p = 0.10$: nothing is concluded about robustness, and nothing
-#   about entropy, which TD3 does not isolate. At 100k steps both learners' Ant actors are weak, and their episodes
-#   that end early almost all end with the torso rising out of its band (369 of 376: a jump or a flip, not a fall);
-#   with more mass or less friction both leave it less often and earn more, and one TD3 actor (seed 2) earns its
-#   nominal return by standing almost still (about 2 m walked).
+#   episodes each), at the largest size of each perturbation, where the rule fixed before the TD3 runs compares
+#   them, SAC's and TD3's actors are not ordered. At the strongest pushes (64 N) and the roughest terrain (0.4 m)
+#   every actor's return fell, and the shares of their own nominal return that the two learners' actors kept overlap
+#   ($p = 0.70$ and $1.00$); at the largest friction cut and mass increase some actors earned more than on the
+#   nominal robot, and their returns there overlap too ($p = 1.00$ and $0.40$). Three actors a side could at best give
+#   $p = 0.10$: nothing is concluded about robustness, and nothing about entropy, which TD3 does not isolate. Of the
+#   twelve other sizes, the same rule separates the actors at one (the returns at half the mass, TD3 above,
+#   $p = 0.10$), less than the 1.2 that chance gives in twelve looks. At 100k steps both learners' Ant actors are weak: on the nominal robot 29 of their 60
+#   episodes ended early, every one with the torso above its band (not a fall), and over the whole sweep 369 of 376
+#   (the other 7 on the terrain, where the band is confounded with the ground). Averaged over each learner's actors,
+#   every friction cut and every mass increase left fewer episodes ending early and a higher return, though not for
+#   every actor (TD3's seed 2 earns less at every mass increase, SAC's seed 2 less at the largest friction cut). That
+#   TD3 actor ends within about 2 m of its start along $x$ under every condition, earning its nominal return almost
+#   without walking, so its shares near 100% partly reward not walking.
 # * **The real robots' hours** of the source are its own; nothing here reproduces them.
 
 # %%
@@ -1803,19 +1825,31 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
         assert seeds_overlap(verdict["SAC"].returns, verdict["TD3"].returns), kind
     assert {kind: round(rank_test_p(v["SAC"].returns, v["TD3"].returns), 2) for kind, (_, v) in
             sweep_verdicts.items()} == {"push": 0.7, "friction": 1.0, "mass": 0.4, "terrain": 1.0}
-    ended = [(c.terminated[:, c.sizes != 0].sum() + (kind == "push") * c.terminated[:, c.sizes == 0].sum(),
-              c.terminated_high[:, c.sizes != 0].sum() + (kind == "push") * c.terminated_high[:, c.sizes == 0].sum())
-             for by_kind in sweep.values() for kind, c in by_kind.items()]  # the nominal rows counted once
-    assert tuple(map(int, np.sum(ended, axis=0))) == (376, 369)
-    for by_kind in sweep.values():  # "both leave it less often and earn more"
+    for by_kind in sweep.values():  # the sizes the prose names: every size of every perturbation
+        assert {kind: tuple(c.sizes) for kind, c in by_kind.items()} == {
+            kind: tuple(sorted(perturbation.sizes)) for kind, perturbation in perturb.PERTURBATIONS.items()}
+    assert sweep_described == [("mass", -0.5, "return", "TD3")]
+    nominal_rows = [by_kind["push"] for by_kind in sweep.values()]
+    assert [int(sum(c.terminated[:, c.sizes == 0].sum() for c in nominal_rows)),
+            int(sum(c.terminated_high[:, c.sizes == 0].sum() for c in nominal_rows)),
+            sum(c.episodes * len(c.actors) for c in nominal_rows)] == [29, 29, 60]
+    ended = {kind: np.sum([(c.terminated[:, c.sizes != 0].sum(), c.terminated_high[:, c.sizes != 0].sum())
+                           for c in (by_kind[kind] for by_kind in sweep.values())], axis=0)
+             for kind in perturb.PERTURBATIONS}  # the nominal rows (29, 29) counted once, above
+    assert tuple(map(int, np.sum(list(ended.values()), axis=0) + 29)) == (376, 369)
+    assert all(int(low - high) == 0 for kind, (low, high) in ended.items() if kind != "terrain")  # the 7: terrain
+    for by_kind in sweep.values():  # averaged over the actors, every friction cut and mass increase
         for kind in ("friction", "mass"):
             c = by_kind[kind]
             nominal = c.sizes == 0
-            assert c.returns[:, -1].mean() > c.returns[:, nominal].mean()
-            assert c.terminated[:, -1].sum() < c.terminated[:, nominal].sum()
-    standing = sweep["td3"]["push"]
-    assert standing.actors[2].endswith("ch07_td3_ant/Ant-v5_seed2_actor.pt")
-    assert standing.x_final[2, standing.sizes == 0] < 3 and standing.returns[2, standing.sizes == 0] > 800
+            for i in np.flatnonzero(c.sizes > 0):
+                assert c.returns[:, i].mean() > c.returns[:, nominal].mean()
+                assert c.terminated[:, i].sum() < c.terminated[:, nominal].sum()
+    td3_mass, sac_friction = sweep["td3"]["mass"], sweep["sac"]["friction"]
+    assert np.all(td3_mass.returns[2, td3_mass.sizes > 0] < td3_mass.returns[2, td3_mass.sizes == 0])
+    assert sac_friction.returns[2, -1] < sac_friction.returns[2, sac_friction.sizes == 0]
+    assert sweep["td3"]["push"].actors[2].endswith("ch07_td3_ant/Ant-v5_seed2_actor.pt")
+    assert all(np.all(np.abs(c.x_final[2]) < 2.5) for c in sweep["td3"].values())  # "within about 2 m"
     # deployment: the committed benchmark
     assert LATENCY.exists(), "the list cites benchmarks/latency.py's committed figures"
     figures = json.loads(LATENCY.read_text())["latency"]
