@@ -370,6 +370,9 @@ for name, sync_name in async_experiments.items():
     # one gradient step on both sides (no "update" in the metadata: a run from before the fused update, SAC.update),
     # and the synchronous runs' SACConfig equal to the asynchronous one's, field by field
     assert len({m.get("update", "reference") for m in metas}) <= 1
+    if len({m.get("cpu") for m in metas}) > 1:  # a seed repeats bit for bit only on one kind of CPU
+        print("the runs' CPUs (their metadata): " + "; ".join(f"{m['run']}: {m.get('cpu', 'not recorded')}"
+                                                             for m in metas))
     hyperparameters = AsyncSACConfig.from_dict(spec["config"])
     for m in synchronous_runs.get(env_id, {"meta": []})["meta"]:
         assert all(getattr(hyperparameters, k) == (tuple(v) if isinstance(v, list) else v)
@@ -1686,8 +1689,12 @@ else:
 #   ($p = 0.50$), and so does $L = 200, K = 50$ ($p = 0.70$), although its IQM is 85 lower, two of its three seeds
 #   ending below every synchronous seed. A second look chosen after these runs were seen, each seed's mean return
 #   over all its evaluations, overlaps for both ($p = 0.70$ and $1.00$): it does not show a lag of a whole episode
-#   slowing learning on Pendulum, and whether the lag costs the final return is not resolved by three seeds. The
-#   Hopper run with the same lag is pending.
+#   slowing learning on Pendulum, and whether the lag costs the final return is not resolved by three seeds. On
+#   Hopper-v5 at 100k, the same $L = 200, K = 50$ (a mean lag of 224 updates) ended at 832, 2,172 and 945 against
+#   the synchronous loop's 782, 410 and 838 on the same seeds: the seeds overlap ($p = 0.20$, the IQM 639 higher),
+#   and so do their mean returns over all evaluations ($p = 0.40$). No cost of acting about 224 updates late is
+#   shown on Hopper either; no gain is established, and the seeds cannot exclude a small cost (the worst
+#   asynchronous seed ends 7 below the best synchronous one).
 # * **Smooth exploration**: OU and pink noise keep every step's $\varepsilon_t$ $\mathcal N(0, 1)$ (exactly by
 #   construction; measured over many chains), so the actions' per-step law at a given $(\mu, \sigma)$ is the $\pi$
 #   whose density SAC computes, while DDPG's unstandardised OU would not be; that SAC's update stays right with such
@@ -1752,7 +1759,7 @@ def seeds_overlap(a, b) -> bool:
     return separation_everywhere([(a, b)]) is None
 
 
-PENDING = {"ch07-async-hopper-lead200", "ch07-delay1-history4-fresh", "ch07-history4", "ch07-undelayed-fresh"}  # the list's pending
+PENDING = {"ch07-delay1-history4-fresh", "ch07-history4", "ch07-undelayed-fresh"}  # the list's pending
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
 complete = {name: experiment_state(plan, name).complete for name in CH07}
 if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own results, the list must be up to date
@@ -1761,7 +1768,7 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     if finished_since:  # committing a finished run must not break the book; the next edit of the list states it
         print(f"complete since the list above was written, its finding not yet stated there: {finished_since}")
     # asynchronous sampling, Pendulum: updates, lags and the cap were asserted per run in section 1
-    for name in ("ch07-async-pendulum-lead8", "ch07-async-pendulum-lead200"):
+    for name in ("ch07-async-pendulum-lead8", "ch07-async-pendulum-lead200", "ch07-async-hopper-lead200"):
         recorded, at_cap = async_lags[name]
         assert len(recorded) == 3 and at_cap
     (lead8, sync8), (lead200, sync200) = (async_finals[n] for n in ("ch07-async-pendulum-lead8",
@@ -1771,6 +1778,16 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     assert round(sync200.iqm - lead200.iqm) == 85 and sum(r < sync200.worst for r in lead200.returns) == 2
     assert [round(rank_test_p(*(m.returns for m in async_curve_means[n])), 2)
             for n in ("ch07-async-pendulum-lead8", "ch07-async-pendulum-lead200")] == [0.7, 1.0]
+    # asynchronous sampling, Hopper: overlap on the final return and on the mean over all evaluations
+    lead200_hopper, sync_hopper = async_finals["ch07-async-hopper-lead200"]
+    assert [round(r) for r in lead200_hopper.returns] == [832, 2172, 945]
+    assert [round(r) for r in sync_hopper.returns] == [782, 410, 838]
+    assert math.isclose(rank_test_p(lead200_hopper.returns, sync_hopper.returns), 0.2)
+    assert seeds_overlap(lead200_hopper.returns, sync_hopper.returns)
+    assert round(lead200_hopper.iqm - sync_hopper.iqm) == 639 and round(sync_hopper.best - lead200_hopper.worst) == 7
+    assert round(np.mean([r["policy_lag_mean"] for r in async_lags["ch07-async-hopper-lead200"][0]])) == 224
+    hopper_means = [m.returns for m in async_curve_means["ch07-async-hopper-lead200"]]
+    assert math.isclose(rank_test_p(*hopper_means), 0.4) and seeds_overlap(*hopper_means)
     # smooth exploration: the returns
     pink, white = smooth_stats["pink noise"], smooth_stats["white noise (ch06-twin-q)"]
     lowpass = smooth_stats["10 Hz filter"]
