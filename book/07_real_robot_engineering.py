@@ -259,8 +259,8 @@ plt.show()
 # all the learning a step gets; the free learner fills the period with updates, and its mean lag comes out near the
 # updates it does per step, a little above (printed beside it): a transition reaches the buffer about one step's time
 # after its action was chosen, the learner updating meanwhile, and the weights that chose it could already be up to an
-# update old, the learner reads new rows only between updates. The weights that act are a control period behind, which is what "the robot does
-# not wait" costs. What the tests pin (`tests/test_robot_async.py`, `tests/test_async_queue.py`): with $L = 0$ and
+# update old, since the learner reads new rows only between updates. The weights that act are a control period
+# behind, which is what "the robot does not wait" costs. What the tests pin (`tests/test_robot_async.py`, `tests/test_async_queue.py`): with $L = 0$ and
 # `weight_sync_every = 1` the asynchronous run is the Trainer's run with the same seed, bit for bit, and through the
 # run queue it publishes the synchronous run's evaluation rows; training goes on during resets; and the sampler is
 # stopped cleanly on an exception in either process, on Ctrl-C, and when a queue run finishes, is stopped or fails
