@@ -196,7 +196,9 @@ assert 0 <= run["policy_lag_max"] <= LEAD
 # asynchronous learner more than one, while the sampler keeps the clock: its steps take the period plus the time the
 # policy takes to choose an action (the wrapper's period runs from the call of `step`), less than a quarter of a
 # period more. And the free learner's mean lag lies near its updates per step (between 0.8 times it and twice it plus
-# one; the reason is below the plot).
+# one; the reason is below the plot). "More than one" needs a core for the learner: it is checked wherever the
+# synchronous loop's update took less than half the period, and on a machine so busy that it did not, the cell says
+# so instead of checking it.
 
 # %%
 PERIOD = 0.020
@@ -239,7 +241,13 @@ for label, row in (("synchronous Trainer", sync), ("asynchronous, no cap", async
 print(f"asynchronous: learner busy {free_run['learner_busy']:.0%} of the time; sampler overruns {sampler['overruns']}; "
       f"policy lag mean {free_run['policy_lag_mean']:.1f}, max {free_run['policy_lag_max']} updates, against "
       f"{asynchronous['updates per step']:.1f} updates per step")
-assert sync_updates[0] == learning_steps and asynchronous["updates per step"] > 1.0
+assert sync_updates[0] == learning_steps
+update_ms = sync["step period (ms)"] - 1000 * PERIOD  # the synchronous step's update (and action), measured just now
+if update_ms < 1000 * PERIOD / 2:  # room for two updates in a period
+    assert asynchronous["updates per step"] > 1.0
+else:
+    print(f"an update took {update_ms:.0f} ms on this machine just now, more than half the {1000 * PERIOD:g} ms period "
+          f"(its cores are busy): 'more than one update per step' is not checked on this run")
 assert 1000 * PERIOD <= asynchronous["step period (ms)"] < 1.25 * 1000 * PERIOD  # the period, plus choosing the action
 assert 0.8 * asynchronous["updates per step"] <= free_run["policy_lag_mean"] <= 2 * asynchronous["updates per step"] + 1
 
@@ -282,8 +290,10 @@ plt.show()
 # no control period the simulator is far faster than the learner, so the sampler should sit at its cap, $L$ steps ahead:
 # an action then waits $L$ updates before its transition is learned from, and was chosen by weights up to $K - 1$
 # updates older still, so its lag lies between $L$ and $L + K - 1$, about $L + (K - 1)/2$ on average (8 for $L = 8$,
-# $K = 1$; about 224 for $L = 200$, $K = 50$); the lag each run measured (its metadata) is printed below. Three experiments
-# of three seeds: Pendulum-v1 with $L = 8$, $K = 1$ (Experiment 1's bound) and with $L = 200$, $K = 50$ (a whole
+# $K = 1$; 224.5 for $L = 200$, $K = 50$). Only the first $L$ or so of a run's $N$ policy actions, chosen while the
+# sampler gets ahead, wait less, each by at most $L + K - 1$, so the mean of a sampler at its cap lies within
+# $1 + L(L + K - 1)/N$ of that (1.5 for Hopper's 95,000 updates, 6 for Pendulum's 10,000 at $L = 200$); the lag each
+# run measured (its metadata) is printed below and checked against it. Three experiments of three seeds: Pendulum-v1 with $L = 8$, $K = 1$ (Experiment 1's bound) and with $L = 200$, $K = 50$ (a whole
 # 200-step episode ahead, weights every 50 updates: a bound of 249), 15k steps each, against chapter 4's Pendulum seeds
 # 0-2; and Hopper-v5 with $L = 200$, $K = 50$ for 100k steps, against chapter 6's `ch06-twin-q`, SAC by today's code
 # on the same three seeds (its diagnostics leave training untouched; not chapter 5's Hopper runs: seeds 0 and 1 predate
@@ -386,15 +396,18 @@ for name, sync_name in async_experiments.items():
         max_lead, sync_every = spec["config"]["max_lead"], spec["config"]["weight_sync_every"]
         for r in recorded:  # kappa = 1 with a bounded lead: exactly the Trainer's updates, every lag within its bound
             assert r["updates"] == step - s0 and r["policy_lag_max"] <= r["policy_lag_bound"] == max_lead + sync_every - 1
-        at_cap = all(r["policy_lag_mean"] >= max_lead - 1 for r in recorded)  # less only while it gets ahead
+        at_cap_mean = max_lead + (sync_every - 1) / 2  # every action waiting L updates, its weights K/2 behind
+        tolerance = 1 + max_lead * (max_lead + sync_every - 1) / (step - s0)  # the first L actions wait less
+        at_cap = all(abs(r["policy_lag_mean"] - at_cap_mean) <= tolerance for r in recorded)
         updates_done = ", ".join(f"{r['updates']:,}" for r in recorded)
+        seed_means = ", ".join(f"{r['policy_lag_mean']:.2f}" for r in recorded)
         print(f"measured policy lag (updates): mean {np.mean([r['policy_lag_mean'] for r in recorded]):.1f} over "
-              f"{len(recorded)} finished seed(s), largest {max(r['policy_lag_max'] for r in recorded)}, bound "
-              f"{recorded[0]['policy_lag_bound']}; updates {updates_done} "
-              f"(the Trainer's: {step - s0:,}); every seed's mean lag "
-              f"{'at least' if at_cap else 'NOT always at least'} L - 1 = {max_lead - 1} (predicted at the cap: "
-              f"about L + (K - 1)/2 = {max_lead + (sync_every - 1) / 2:g}): the sampler "
-              f"{'sat at its cap, as predicted' if at_cap else 'did not always sit at its cap'}")
+              f"{len(recorded)} finished seed(s) ({seed_means}), "
+              f"largest {max(r['policy_lag_max'] for r in recorded)}, bound {recorded[0]['policy_lag_bound']}; "
+              f"updates {updates_done} (the Trainer's: {step - s0:,}); predicted at the cap: L + (K - 1)/2 = "
+              f"{at_cap_mean:g}, within {tolerance:.2f}: every seed's mean " + (
+                  "within it: the sampler sat at its cap, as predicted" if at_cap else
+                  "NOT within it: the sampler did not always sit at its cap"))
         async_lags[name] = (recorded, at_cap)
     elif env_id in lagged_runs:
         print("no finished run's metadata carries a lag measurement yet")
@@ -1128,9 +1141,11 @@ print("plotted:", drawn)
 # every plain delayed seed, as the pending action predicts, and also above every seed of SAC without any delay
 # (`ch06-twin-q`, 782, 410 and 838), which it does not: the undelayed learner lacks no part of the Markov state.
 # Three explanations fit. (a) Seed noise: three seeds a side order two groups by chance one time in ten. Against it,
-# every run of plain SAC with the default configuration on Hopper-v5 at 100k in this book lies below 1,300, the
-# lowest history seed: `ch06-twin-q`'s three and chapter 5's 610, 699 and 1,204 (older code); only other exploration
-# (pink noise, 2,667 and 3,140) or other learners went higher. (b) The past observations: the changes over the last
+# every synchronous run of plain SAC with the default configuration on the undelayed Hopper-v5 at 100k in this book
+# lies below 1,300, the lowest history seed: `ch06-twin-q`'s three and chapter 5's 610, 699 and 1,204 (older code).
+# For it, the same learner went higher with something else changed: pink exploration (2,667 and 3,140), the 10 Hz
+# filter (2,484, seed 1) and, with nothing changed but which weights act, the asynchronous loop of section 1 (2,172,
+# seed 1); the seed spread of SAC on Hopper at 100k is wide enough to reach above 2,000. (b) The past observations: the changes over the last
 # steps can be read from them, though Hopper's observation already carries the joint velocities. (c) The past
 # actions: with them the policy can be autoregressive, choosing each command next to the previous ones. The wider
 # input itself is a small change: the hidden layers stay 256 wide, the first layers take 56 numbers (the critics 59)
@@ -1142,31 +1157,37 @@ print("plotted:", drawn)
 #
 # Three experiments of three seeds, none of them seen before the rule below was written: `ch07-delay1-history4-fresh`
 # (the delayed history again, seeds 3-5), `ch07-undelayed-fresh` (plain SAC on Hopper-v5, seeds 3-5, `ch06-twin-q`'s
-# configuration) and `ch07-history4` (the history on the undelayed Hopper, `softac/Hopper-history4-v0`, seeds 0-2).
+# configuration) and `ch07-history4` (the history on the undelayed Hopper, `softac/Hopper-history4-v0`, seeds 6-8).
 # The seeds that prompted the question cannot answer it: a group noticed for looking high (or low) tends to look less
-# so when drawn again. Each question compares unseen seeds only, and asks for complete separation in the direction
-# stated here, before the runs: with three seeds a side and one distribution, every seed of one group above every
-# seed of the other happens with probability $1/\binom{6}{3} = 0.05$, so that is a one-sided test at 5%.
+# so when drawn again. Nor can their seed numbers: both history robots give a 56-number input, and a seed fixes the
+# initial weights, the random phase's actions and the episodes' resets, so `ch07-history4` on seeds 0-2 (as first
+# planned, changed before any of its runs) would have started as the seen runs did. Each question compares unseen
+# seeds only, and asks for complete separation in the direction stated here, before the runs: with three seeds a side
+# and one distribution, every seed of the group named in advance above every seed of the other happens with
+# probability $1/\binom{6}{3} = 0.05$, so that is a one-sided test at 5%.
 #
 # 1. Does the delayed history's lead over the undelayed learner come back with fresh seeds? Every
 #    `ch07-delay1-history4-fresh` seed above every `ch07-undelayed-fresh` seed.
 # 2. Does the history help without the delay? Every `ch07-history4` seed above every `ch07-undelayed-fresh` seed.
 #
-# If both hold, the history helps on its own at this budget, which is consistent with its lead on the delayed robot.
-# If 1 holds and 2 fails, the lead comes back but the history without the delay does not show it: unexplained by
-# these runs. If 1 fails, the lead is not shown again; with three seeds a side that is weak evidence of its absence.
-# The follow-up cannot tell past observations from past actions (b from c); a history of actions alone would.
+# If both hold, the result is consistent with the history helping on its own at this budget, and with its lead on the
+# delayed robot. The two questions share their control group, so they are not independent: if all nine seeds came
+# from one distribution, both would hold with probability $1/\binom{9}{3} = 1/84 \approx 0.012$ (the fresh plain
+# seeds the lowest three), and 2 would hold in $20/84 \approx 0.24$ of the cases where 1 does. If 1 holds and 2
+# fails, the lead comes back but the history without the delay does not show it: unexplained by these runs. If 1
+# fails and 2 holds, the history helped on the undelayed robot while its lead on the delayed one did not come back.
+# If both fail, neither is shown; with three seeds a side that is weak evidence that the first runs' lead was seed
+# noise. The follow-up cannot tell past observations from past actions (b from c); a history of actions alone would.
 
 # %%
 FOLLOW_UP = ("ch07-delay1-history4-fresh", "ch07-undelayed-fresh", "ch07-history4")
 for name in FOLLOW_UP:
     print(experiment_state(plan, name).note())
     assert plan.items_of(name)[0].steps == REFERENCE_STEPS
-same_learner(white_runs, plan.results("ch07-history4"), {})
-same_learner(white_runs, plan.results("ch07-undelayed-fresh"), {}, fresh_seeds=True)
-same_learner(white_runs, plan.results("ch07-delay1-history4-fresh"), {}, fresh_seeds=True)
+for name in FOLLOW_UP:
+    same_learner(white_runs, plan.results(name), {}, fresh_seeds=True)
 seen_seeds = set(plan.experiments["ch07-delay1-history4"]["seeds"]) | set(plan.experiments["ch06-twin-q"]["seeds"])
-for name in ("ch07-delay1-history4-fresh", "ch07-undelayed-fresh"):
+for name in FOLLOW_UP:
     assert seen_seeds.isdisjoint(plan.experiments[name]["seeds"]), "fresh seeds"
 follow_up_variants = {
     "delay 1, history 4, fresh seeds": (plan.results("ch07-delay1-history4-fresh"), "softac/Hopper-delay1-history4-v0"),
@@ -1179,21 +1200,46 @@ follow_up = {label: statistics_at(results[env_id], step) if env_id in results el
 follow_up_done = all(experiment_state(plan, name).complete for name in FOLLOW_UP)
 interim = "" if follow_up_done else "(interim, not the reading: the follow-up is not complete) "
 fresh_plain = follow_up["no delay, plain, fresh seeds"]
-for number, label, short in ((1, "delay 1, history 4, fresh seeds", "fresh delayed-history"),
-                             (2, "no delay, history 4", "undelayed-history")):
-    print(f"{number}. {interim}" + rank_comparison(short, follow_up[label], "fresh plain undelayed", fresh_plain))
+
+
+def seed_values(stats_: SeedStatistics) -> str:
+    return ", ".join(f"{value:,.0f}" for value in stats_.returns)
+
+
+def fixed_question(number: int, short: str, stats_: SeedStatistics) -> bool:
+    """Question ``number`` by the rule fixed before the runs: every seed of ``stats_`` above every fresh plain seed,
+    read with the one-sided exact rank test in that direction."""
+    holds = stats_.worst > fresh_plain.best
+    p_one = rank_test_p(stats_.returns, fresh_plain.returns, alternative="greater")
+    print(f"{number}. {short} {seed_values(stats_)} (IQM {stats_.iqm:,.0f}) against fresh plain undelayed "
+          f"{seed_values(fresh_plain)} (IQM {fresh_plain.iqm:,.0f}): "
+          + (f"every {short} seed ended above every fresh plain seed, as the question asks: it holds (one-sided "
+             f"exact rank test p = {p_one:.2f})" if holds else
+             f"not every {short} seed ended above every fresh plain seed: the question fails (one-sided exact rank "
+             f"test p = {p_one:.2f})"))
+    return holds
+
+
+questions = ((1, "delay 1, history 4, fresh seeds", "fresh delayed-history"),
+             (2, "no delay, history 4", "undelayed-history"))
 if follow_up_done:
     assert all(stats_.n_seeds == 3 for stats_ in follow_up.values()), "three finite seeds each"
-    lead_again, history_helps = (follow_up[label].worst > fresh_plain.best
-                                 for label in ("delay 1, history 4, fresh seeds", "no delay, history 4"))
+    lead_again, history_helps = (fixed_question(number, short, follow_up[label]) for number, label, short in questions)
     print("The reading fixed before the follow-up's runs: " + (
-        "the lead is not shown again with fresh seeds (question 1 fails), weak evidence with three seeds a side; "
-        f"question 2 {'holds' if history_helps else 'fails'}, reported as its own measurement." if not lead_again else
-        "the lead comes back with fresh seeds and the history helps without the delay too (one-sided p = 0.05 "
-        "each): consistent with the history helping on its own at this budget." if history_helps else
-        "the lead comes back with fresh seeds (one-sided p = 0.05), but the history without the delay does not "
-        "show it: unexplained by these runs."))
+        "the lead comes back with fresh seeds and the history helps without the delay too (one-sided p = 0.05 each; "
+        "the two share their control group, and under one distribution for all nine seeds both hold with "
+        "probability 1/84, about 0.012): consistent with the history helping on its own at this budget. Which part of "
+        "it helps, the past observations or the past actions, these runs cannot tell." if lead_again and history_helps
+        else "the lead comes back with fresh seeds (one-sided p = 0.05), but the history without the delay does not "
+        "show it: unexplained by these runs." if lead_again else
+        "the history helped on the undelayed robot (question 2, one-sided p = 0.05), while its lead over the "
+        "undelayed learner on the delayed robot did not come back with fresh seeds (question 1 fails, weak evidence "
+        "of its absence with three seeds a side)." if history_helps else
+        "the lead is not shown again with fresh seeds, and the history without the delay is not shown to help: with "
+        "three seeds a side, weak evidence that the first runs' lead was seed noise."))
 else:
+    for number, label, short in questions:
+        print(f"{number}. {interim}" + rank_comparison(short, follow_up[label], "fresh plain undelayed", fresh_plain))
     print("The reading fixed before the follow-up's runs waits for " + ", ".join(FOLLOW_UP) + " to finish.")
 
 # %% [markdown]
@@ -1684,17 +1730,19 @@ else:
 #   the action): more than one update per environment step where the synchronous loop does one, at the price of a
 #   policy lag of several updates (Experiments 1 and 2, asserted live). Through the queue, at $\kappa = 1$, every
 #   finished run did exactly the Trainer's number of updates with every action's lag within its bound
-#   ($L + K - 1$: 8 and 249), the sampler sitting at its cap (every seed's mean lag at least $L - 1$). On Pendulum-v1
+#   ($L + K - 1$: 8 and 249), the sampler sitting at its cap (every seed's mean lag within the tolerance of section 1
+#   of $L + (K - 1)/2$; on Hopper 224.24 against 224.5). On Pendulum-v1
 #   at 15k steps neither lead is told apart from the synchronous loop on the same seeds: $L = 8, K = 1$ overlaps
 #   ($p = 0.50$), and so does $L = 200, K = 50$ ($p = 0.70$), although its IQM is 85 lower, two of its three seeds
 #   ending below every synchronous seed. A second look chosen after these runs were seen, each seed's mean return
 #   over all its evaluations, overlaps for both ($p = 0.70$ and $1.00$): it does not show a lag of a whole episode
 #   slowing learning on Pendulum, and whether the lag costs the final return is not resolved by three seeds. On
-#   Hopper-v5 at 100k, the same $L = 200, K = 50$ (a mean lag of 224 updates) ended at 832, 2,172 and 945 against
-#   the synchronous loop's 782, 410 and 838 on the same seeds: the seeds overlap ($p = 0.20$, the IQM 639 higher),
-#   and so do their mean returns over all evaluations ($p = 0.40$). No cost of acting about 224 updates late is
-#   shown on Hopper either; no gain is established, and the seeds cannot exclude a small cost (the worst
-#   asynchronous seed ends 7 below the best synchronous one).
+#   Hopper-v5 at 100k, the same $L = 200, K = 50$ (a mean lag of 224.24 updates) ended at 832, 2,172 and 945 against
+#   the synchronous loop's 782, 410 and 838, seeds 0-2 on both sides, compared unpaired: the seeds overlap
+#   ($p = 0.20$; medians 945 and 782, the IQM, here the mean of three, 639 higher), and so do the mean returns over
+#   all evaluations, the second look chosen after the Pendulum runs ($p = 0.40$). No cost of acting about 224
+#   updates late is shown on Hopper either, and no gain is established; three seeds a side cannot exclude a cost
+#   (at 5% the exact test rules out no shift of any size).
 # * **Smooth exploration**: OU and pink noise keep every step's $\varepsilon_t$ $\mathcal N(0, 1)$ (exactly by
 #   construction; measured over many chains), so the actions' per-step law at a given $(\mu, \sigma)$ is the $\pi$
 #   whose density SAC computes, while DDPG's unstandardised OU would not be; that SAC's update stays right with such
@@ -1725,7 +1773,8 @@ else:
 #   838), and every seed given the 4-step history (1,498, 1,729, 1,300) above every plain delayed seed: orderings of
 #   three seeds a side ($p = 0.10$ each), the strongest so few seeds can give and not significant at 5%. The
 #   history's seeds also ended above every undelayed seed, which the pending action cannot explain, and above every
-#   run of plain SAC with the default configuration on Hopper-v5 at 100k in this book. Seed noise is not ruled out
+#   synchronous run of plain SAC with the default configuration on Hopper-v5 at 100k in this book, though not above
+#   the asynchronous loop's seed 1 (2,172), the same learner acting with older weights. Seed noise is not ruled out
 #   (three seeds a side order two groups by chance one time in ten). A follow-up chosen after these runs were seen,
 #   its rule fixed in section 4 before its runs (fresh seeds of the delayed history and of plain SAC, and the history
 #   without the delay), is pending.
@@ -1784,8 +1833,9 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     assert [round(r) for r in sync_hopper.returns] == [782, 410, 838]
     assert math.isclose(rank_test_p(lead200_hopper.returns, sync_hopper.returns), 0.2)
     assert seeds_overlap(lead200_hopper.returns, sync_hopper.returns)
-    assert round(lead200_hopper.iqm - sync_hopper.iqm) == 639 and round(sync_hopper.best - lead200_hopper.worst) == 7
-    assert round(np.mean([r["policy_lag_mean"] for r in async_lags["ch07-async-hopper-lead200"][0]])) == 224
+    assert round(lead200_hopper.iqm - sync_hopper.iqm) == 639
+    assert (round(lead200_hopper.median), round(sync_hopper.median)) == (945, 782)
+    assert round(np.mean([r["policy_lag_mean"] for r in async_lags["ch07-async-hopper-lead200"][0]]), 2) == 224.24
     hopper_means = [m.returns for m in async_curve_means["ch07-async-hopper-lead200"]]
     assert math.isclose(rank_test_p(*hopper_means), 0.4) and seeds_overlap(*hopper_means)
     # smooth exploration: the returns
@@ -1823,7 +1873,9 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     assert plain_delayed.best < undelayed.worst and history_delayed.worst > plain_delayed.best
     assert history_delayed.worst > undelayed.best  # the ordering the follow-up's prose starts from
     plain_hopper = statistics_at(plan.results("ch05-robots-100k")["Hopper-v5"], REFERENCE_STEPS)  # chapter 5's
-    assert history_delayed.worst > max(plain_hopper.best, undelayed.best)  # "every run of plain SAC ... at 100k"
+    assert history_delayed.worst > max(plain_hopper.best, undelayed.best)  # "every synchronous run of plain SAC"
+    assert history_delayed.best < lead200_hopper.best == max(lead200_hopper.returns)  # "though not above ... 2,172"
+    assert round(lead200_hopper.best) == 2172
     assert all(math.isclose(rank_test_p(a.returns, b.returns), 0.1) for a, b in (
         (plain_delayed, undelayed), (history_delayed, plain_delayed), (history_delayed, undelayed)))
     # data reuse: the claim not met at either step, the relabelled seeds overlapping both other arms

@@ -213,17 +213,25 @@ def what_the_numbers_support(env_id: str, step: int, ours: SeedStatistics | None
     return text
 
 
-def rank_test_p(a, b) -> float:
+def rank_test_p(a, b, alternative: str = "two-sided") -> float:
     """Two-sided p-value of the Mann-Whitney U statistic by exact permutation over every split of the pooled seeds:
     the same as SciPy's exact Mann-Whitney p without ties, and still exact with ties (SciPy's exact method assumes
-    none: for [0, 0, 3] against [0, 0, 0] it gives 0.70, where every split is at least as extreme, p = 1)."""
+    none: for [0, 0, 3] against [0, 0, 0] it gives 0.70, where every split is at least as extreme, p = 1).
+    ``alternative="greater"``: one-sided, for a direction fixed before the runs, the share of splits whose ``a`` lies
+    at least as far above ``b`` (complete separation of three seeds against three: 1/20)."""
+    if alternative not in ("two-sided", "greater"):
+        raise ValueError(f"alternative must be 'two-sided' or 'greater', got {alternative!r}")
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     centre = len(a) * len(b) / 2
 
-    def distance_from_centre(x, y):  # |U - n_a n_b / 2|: large for either ordering
-        return abs(mannwhitneyu(x, y, method="asymptotic").statistic - centre)
+    def u_of_a(x, y):  # pairs (x_i, y_j) with x_i > y_j, ties counting a half: large when a lies above b
+        return mannwhitneyu(x, y, method="asymptotic").statistic
 
-    return float(permutation_test((a, b), distance_from_centre, permutation_type="independent",
+    def distance_from_centre(x, y):  # |U - n_a n_b / 2|: large for either ordering
+        return abs(u_of_a(x, y) - centre)
+
+    statistic = distance_from_centre if alternative == "two-sided" else u_of_a
+    return float(permutation_test((a, b), statistic, permutation_type="independent",
                                   n_resamples=np.inf, alternative="greater").pvalue)
 
 

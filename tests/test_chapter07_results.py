@@ -205,14 +205,18 @@ def test_the_chapter_reads_the_history_follow_up_by_the_rule_fixed_before_its_ru
     for seed, value in enumerate([500.0, 600.0, 700.0]):  # undelayed, the seeds that prompted the follow-up
         publish(plan, "ch06-twin-q", seed, BUDGET, value)
         publish(plan, "ch07-delay1-history4", seed, BUDGET, value + 1000.0)
-        publish(plan, "ch07-history4", seed, BUDGET, value + 50.0)  # overlaps the fresh plain seeds: 2 fails
+    for seed, value in zip((6, 7, 8), [600.0, 700.0, 800.0]):  # the history without the delay
+        publish(plan, "ch07-history4", seed, BUDGET, value)  # overlaps the fresh plain seeds: 2 fails
     for seed, value in zip((3, 4, 5), [550.0, 650.0, 750.0]):
         publish(plan, "ch07-undelayed-fresh", seed, BUDGET, value)
         publish(plan, "ch07-delay1-history4-fresh", seed, BUDGET, value + 900.0)  # the lead again: 1 holds
     text = run_chapter(CHAPTER, monkeypatch, root)
-    assert "1. Every fresh delayed-history seed ended above every fresh plain undelayed seed" in text
-    assert "2. undelayed-history's and fresh plain undelayed's seeds overlap" in text
-    assert "(interim" not in text
+    assert ("1. fresh delayed-history 1,450, 1,550, 1,650 (IQM 1,550) against fresh plain undelayed 550, 650, 750 "
+            "(IQM 650): every fresh delayed-history seed ended above every fresh plain seed, as the question asks: it "
+            "holds (one-sided exact rank test p = 0.05)") in text
+    assert "not every undelayed-history seed ended above every fresh plain seed: the question fails" in text
+    questions = [line for line in text.splitlines() if line.startswith(("1. ", "2. "))]
+    assert len(questions) == 2 and not any("two-sided" in line or "interim" in line for line in questions)
     assert ("The reading fixed before the follow-up's runs: the lead comes back with fresh seeds (one-sided p = 0.05), "
             "but the history without the delay does not show it") in text
 
@@ -286,6 +290,9 @@ def test_the_chapter_reads_the_asynchronous_runs_against_the_synchronous_seeds_t
             "policy_lag_mean": 8.0, "policy_lag_max": 8, "policy_lag_bound": 8, "updates": 10_000, "update_ratio": 1.0})
     for seed, value in enumerate([-400.0, -420.0, -410.0]):  # every seed below every synchronous one
         _publish_flat(plan, "ch07-async-pendulum-lead200", seed, 2500, 15_000, value)
+        with_lag("ch07-async-pendulum-lead200", "Pendulum-v1", seed, {  # 25 below the cap's 224.5: not at its cap
+            "policy_lag_mean": 199.5, "policy_lag_max": 249, "policy_lag_bound": 249, "updates": 10_000,
+            "update_ratio": 1.0})
     for seed, value in enumerate([700.0, 800.0, 900.0]):  # the Hopper reference, complete
         publish(plan, "ch06-twin-q", seed, BUDGET, value)
     publish(plan, "ch07-async-hopper-lead200", 0, 10_000, 100.0)  # partly run: nothing learned from yet at 5,000
@@ -293,6 +300,7 @@ def test_the_chapter_reads_the_asynchronous_runs_against_the_synchronous_seeds_t
         "policy_lag_mean": None, "policy_lag_max": None, "policy_lag_bound": 249, "updates": 0, "update_ratio": None})
     text = run_chapter(CHAPTER, monkeypatch, _results_with_chapter5(plan))
     assert "updates 10,000, 10,000, 10,000 (the Trainer's: 10,000)" in text and "sat at its cap, as predicted" in text
+    assert "(199.50, 199.50, 199.50)" in text and "NOT within it: the sampler did not always sit at its cap" in text
     assert "no finished run's metadata carries a lag measurement yet" in text  # the partly run Hopper
     assert "the second look (mean return over all evaluations) waits until" in text
     lines = text.splitlines()

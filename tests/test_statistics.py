@@ -391,6 +391,23 @@ def test_the_rank_test_is_scipys_exact_mann_whitney_without_ties_and_stays_exact
     assert mannwhitneyu([0.0, 0.0, 3.0], [0.0, 0.0, 0.0], method="exact").pvalue < 0.75  # what SciPy's exact gives
 
 
+def test_the_one_sided_rank_test_counts_only_the_direction_named_in_advance():
+    from scipy.stats import mannwhitneyu
+
+    from softac.results import rank_test_p
+
+    above, below = [4.0, 5.0, 6.0], [1.0, 2.0, 3.0]
+    assert rank_test_p(above, below, alternative="greater") == pytest.approx(0.05)  # 1 / C(6, 3)
+    assert rank_test_p(below, above, alternative="greater") == pytest.approx(1.0)  # the wrong way: no evidence
+    rng = np.random.default_rng(1)
+    for n_a, n_b in ((3, 3), (3, 6), (4, 5)):
+        a, b = rng.normal(size=n_a) + 0.5, rng.normal(size=n_b)
+        assert rank_test_p(a, b, alternative="greater") == pytest.approx(
+            mannwhitneyu(a, b, alternative="greater", method="exact").pvalue)
+    with pytest.raises(ValueError, match="alternative"):
+        rank_test_p(above, below, alternative="less")
+
+
 def test_separation_on_every_task_has_the_exact_null_probability_of_its_permutations():
     from softac.results import separation_everywhere
 
