@@ -796,8 +796,9 @@ def exported_actors(plan, experiment: str) -> dict[tuple[str, int], Path]:
 
 def variant_table(variants: dict[str, tuple[dict, str, int]]) -> str:
     """Variants of one task side by side, each on its own environment id: one line per label with its environment,
-    steps, seeds, median, IQM [95% CI] and worst-to-best range at that step count, or "not run yet".
-    ``variants``: label -> (results as ``Plan.results`` returns them, env_id, step count)."""
+    steps, seeds, median, IQM [95% CI] and worst-to-best range at that step count, or "not run yet" (no row
+    committed), or "not at this step yet" (partly run). ``variants``: label -> (results as ``Plan.results`` returns
+    them, env_id, step count)."""
     width = max(len("variant"), *(len(label) for label in variants))
     env_width = max(len("environment"), *(len(env_id) for _, env_id, _ in variants.values()))
     lines = [f"{'variant':<{width}} {'environment':<{env_width}} {'steps':>9} {'seeds':>5} {'median':>8} "
@@ -806,7 +807,7 @@ def variant_table(variants: dict[str, tuple[dict, str, int]]) -> str:
         stats = statistics_at(results[env_id], step) if env_id in results else None
         head = f"{label:<{width}} {env_id:<{env_width}} {step:>9,}"
         if stats is None:
-            lines.append(f"{head} {'-':>5} {'not run yet':>8}")
+            lines.append(f"{head} {'-':>5} {'not at this step yet' if env_id in results else 'not run yet':>8}")
         else:
             lines.append(f"{head} {stats.n_seeds:>5} {stats.median:>8,.0f} {_iqm_cell(stats):<24} "
                          f"{stats.worst:,.0f} to {stats.best:,.0f}")

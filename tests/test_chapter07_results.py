@@ -51,7 +51,7 @@ def test_exported_actors_lists_the_published_actors_of_an_experiment_only(plan):
     assert exported_actors(plan, "ch07-pink-noise") == {}
 
 
-def test_the_variant_table_gives_each_variant_on_its_own_environment_or_not_run_yet(plan):
+def test_the_variant_table_gives_each_variant_on_its_own_environment_or_says_how_far_it_is(plan):
     for seed, value in enumerate([1000.0, 1200.0, 1100.0]):
         publish(plan, "ch07-delay1", seed, BUDGET, value)
     publish(plan, "ch07-delay1-history4", 0, 50_000, 400.0)  # halfway: nothing at 100k yet
@@ -61,7 +61,7 @@ def test_the_variant_table_gives_each_variant_on_its_own_environment_or_not_run_
     lines = variant_table(variants).splitlines()
     plain = next(line for line in lines if line.startswith("plain"))
     assert "softac/Hopper-delay1-v0" in plain and "1,100" in plain and "1,000 to 1,200" in plain and " 3 " in plain
-    assert "not run yet" in next(line for line in lines if line.startswith("history"))
+    assert "not at this step yet" in next(line for line in lines if line.startswith("history"))  # partly run
     assert "not run yet" in next(line for line in lines if line.startswith("pink"))
     assert statistics_at(plan.results("ch07-delay1")["softac/Hopper-delay1-v0"], BUDGET).iqm == pytest.approx(1100.0)
 
