@@ -1786,19 +1786,19 @@ else:
 #   steps their IQMs are 115, 93 and 88. In 30k steps none has learned the new task, and whether reuse pays is left
 #   to a longer continuation.
 # * **Robustness**: in the committed sweep (three actors of each learner trained on the nominal Ant, every size, ten
-#   episodes each), at the largest size of each perturbation, where the rule fixed before the TD3 runs compares
-#   them, SAC's and TD3's actors are not ordered. At the strongest pushes (64 N) and the roughest terrain (0.4 m)
-#   every actor's return fell, and the shares of their own nominal return that the two learners' actors kept overlap
-#   ($p = 0.70$ and $1.00$); at the largest friction cut and mass increase some actors earned more than on the
-#   nominal robot, and their returns there overlap too ($p = 1.00$ and $0.40$). Three actors a side could at best give
-#   $p = 0.10$: nothing is concluded about robustness, and nothing about entropy, which TD3 does not isolate. Of the
-#   twelve other sizes, the same rule separates the actors at one (the returns at half the mass, TD3 above,
-#   $p = 0.10$), less than the 1.2 that chance gives in twelve looks. At 100k steps both learners' Ant actors are weak: on the nominal robot 29 of their 60
-#   episodes ended early, every one with the torso above its band (not a fall), and over the whole sweep 369 of 376
-#   (the other 7 on the terrain, where the band is confounded with the ground). Averaged over each learner's actors,
-#   every friction cut and every mass increase left fewer episodes ending early and a higher return, though not for
-#   every actor (TD3's seed 2 earns less at every mass increase, SAC's seed 2 less at the largest friction cut). That
-#   TD3 actor ends within about 2 m of its start along $x$ under every condition, earning its nominal return almost
+#   episodes each), at the largest size of each perturbation, where the rule fixed before the TD3 runs compares them,
+#   SAC's and TD3's actors are not ordered. At the strongest pushes (64 N) and the roughest terrain (0.4 m) every
+#   actor's return fell, and the shares of their own nominal return that the two learners' actors kept overlap
+#   ($p = 0.70$ and $1.00$); at the largest friction cut and mass increase some actors earned more than on the nominal
+#   robot, and their returns there overlap too ($p = 1.00$ and $0.40$). Three actors a side could at best give $p = 0.10$:
+#   nothing is concluded about robustness, and nothing about entropy, which TD3 does not isolate. Of the twelve other
+#   sizes, the same rule separates the actors at one (the returns at half the mass, TD3 above, $p = 0.10$), less than
+#   the 1.2 that chance gives in twelve looks. At 100k steps both learners' Ant actors are weak: on the nominal robot 29
+#   of their 60 episodes ended early, every one with the torso above its band (not a fall), and over the whole sweep 369
+#   of 376 (the other 7 on the terrain, where the band is confounded with the ground). Averaged over each learner's
+#   actors, every friction cut and every mass increase left fewer episodes ending early and a higher return, though not
+#   for every actor (TD3's seed 2 earns less at every mass increase, SAC's seed 2 less at the largest friction cut).
+#   That TD3 actor ends within about 2 m of its start along $x$ under every condition, earning its nominal return almost
 #   without walking, so its shares near 100% partly reward not walking.
 # * **The real robots' hours** of the source are its own; nothing here reproduces them.
 
