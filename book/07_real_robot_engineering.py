@@ -1142,7 +1142,8 @@ print("plotted:", drawn)
 # (`ch06-twin-q`, 782, 410 and 838), which it does not: the undelayed learner lacks no part of the Markov state.
 # Three explanations fit. (a) Seed noise: three seeds a side order two groups by chance one time in ten. Against it,
 # every synchronous run of plain SAC with the default configuration on the undelayed Hopper-v5 at 100k in this book
-# lies below 1,300, the lowest history seed: `ch06-twin-q`'s three and chapter 5's 610, 699 and 1,204 (older code).
+# when these runs ended lay below 1,300, the lowest history seed: `ch06-twin-q`'s three and chapter 5's 610, 699 and
+# 1,204 (older code); of the follow-up's fresh plain seeds below, one has since ended at 1,628.
 # For it, the same learner went higher with something else changed: pink exploration (2,667 and 3,140), the 10 Hz
 # filter (2,484, seed 1) and, with nothing changed but which weights act, the asynchronous loop of section 1 (2,172,
 # seed 1); the seed spread of SAC on Hopper at 100k is wide enough to reach above 2,000. (b) The past observations: the changes over the last
@@ -1176,8 +1177,10 @@ print("plotted:", drawn)
 # seeds the lowest three), and 2 would hold in $20/84 \approx 0.24$ of the cases where 1 does. If 1 holds and 2
 # fails, the lead comes back but the history without the delay does not show it: unexplained by these runs. If 1
 # fails and 2 holds, the history helped on the undelayed robot while its lead on the delayed one did not come back.
-# If both fail, neither is shown; with three seeds a side that is weak evidence that the first runs' lead was seed
-# noise. The follow-up cannot tell past observations from past actions (b from c); a history of actions alone would.
+# If both fail, neither is shown, and three seeds a side do not show the lead to be seed noise either: how far each
+# question missed (the pairs of seeds in the direction asked) is printed beside it. (This sentence was revised after
+# the runs, which ended in that case: it had read "weak evidence that the first runs' lead was seed noise", which
+# eight of nine pairs in the history's favour, in each question, do not bear out. The rule is as it was.) The follow-up cannot tell past observations from past actions (b from c); a history of actions alone would.
 
 # %%
 FOLLOW_UP = ("ch07-delay1-history4-fresh", "ch07-undelayed-fresh", "ch07-history4")
@@ -1211,12 +1214,14 @@ def fixed_question(number: int, short: str, stats_: SeedStatistics) -> bool:
     read with the one-sided exact rank test in that direction."""
     holds = stats_.worst > fresh_plain.best
     p_one = rank_test_p(stats_.returns, fresh_plain.returns, alternative="greater")
+    pairs_above = sum(a > b for a in stats_.returns for b in fresh_plain.returns)
     print(f"{number}. {short} {seed_values(stats_)} (IQM {stats_.iqm:,.0f}) against fresh plain undelayed "
           f"{seed_values(fresh_plain)} (IQM {fresh_plain.iqm:,.0f}): "
           + (f"every {short} seed ended above every fresh plain seed, as the question asks: it holds (one-sided "
              f"exact rank test p = {p_one:.2f})" if holds else
              f"not every {short} seed ended above every fresh plain seed: the question fails (one-sided exact rank "
-             f"test p = {p_one:.2f})"))
+             f"test p = {p_one:.2f}; {pairs_above} of {stats_.n_seeds * fresh_plain.n_seeds} pairs of seeds in the "
+             f"direction asked)"))
     return holds
 
 
@@ -1225,7 +1230,7 @@ questions = ((1, "delay 1, history 4, fresh seeds", "fresh delayed-history"),
 if follow_up_done:
     assert all(stats_.n_seeds == 3 for stats_ in follow_up.values()), "three finite seeds each"
     lead_again, history_helps = (fixed_question(number, short, follow_up[label]) for number, label, short in questions)
-    print("The reading fixed before the follow-up's runs: " + (
+    print("The reading by the rule fixed before the follow-up's runs: " + (
         "the lead comes back with fresh seeds and the history helps without the delay too (one-sided p = 0.05 each; "
         "the two share their control group, and under one distribution for all nine seeds both hold with "
         "probability 1/84, about 0.012): consistent with the history helping on its own at this budget. Which part of "
@@ -1235,8 +1240,9 @@ if follow_up_done:
         "the history helped on the undelayed robot (question 2, one-sided p = 0.05), while its lead over the "
         "undelayed learner on the delayed robot did not come back with fresh seeds (question 1 fails, weak evidence "
         "of its absence with three seeds a side)." if history_helps else
-        "the lead is not shown again with fresh seeds, and the history without the delay is not shown to help: with "
-        "three seeds a side, weak evidence that the first runs' lead was seed noise."))
+        "the lead is not shown again with fresh seeds, and the history without the delay is not shown to help; "
+        "with three seeds a side that does not show the first runs' lead to be seed noise either (the pairs in the "
+        "direction asked are counted above)."))
 else:
     for number, label, short in questions:
         print(f"{number}. {interim}" + rank_comparison(short, follow_up[label], "fresh plain undelayed", fresh_plain))
@@ -1723,8 +1729,8 @@ else:
 # %% [markdown]
 # ## What the measurements support
 #
-# Some of this chapter's runs were still training when this list was written; the cell after it names them, and
-# until they are in, their sections' generated sentences are all that is said of them.
+# Every run of the chapter's plan is in, and each sentence below is checked on the committed results by the cell after
+# the list (full mode's smoothness figures in full mode only).
 #
 # * **Asynchronous sampling** keeps a learner busy while a simulated robot takes 20 ms a step (plus the time to choose
 #   the action): more than one update per environment step where the synchronous loop does one, at the price of a
@@ -1772,12 +1778,15 @@ else:
 #   the plain observation on the delayed robot (312, 225, 354) ended below every seed without the delay (782, 410,
 #   838), and every seed given the 4-step history (1,498, 1,729, 1,300) above every plain delayed seed: orderings of
 #   three seeds a side ($p = 0.10$ each), the strongest so few seeds can give and not significant at 5%. The
-#   history's seeds also ended above every undelayed seed, which the pending action cannot explain, and above every
-#   synchronous run of plain SAC with the default configuration on Hopper-v5 at 100k in this book, though not above
-#   the asynchronous loop's seed 1 (2,172), the same learner acting with older weights. Seed noise is not ruled out
-#   (three seeds a side order two groups by chance one time in ten). A follow-up chosen after these runs were seen,
-#   its rule fixed in section 4 before its runs (fresh seeds of the delayed history and of plain SAC, and the history
-#   without the delay), is pending.
+#   history's seeds also ended above every undelayed seed of `ch06-twin-q`, which the pending action cannot explain.
+#   A follow-up chosen after these runs were seen, read by the rule fixed in section 4 before its runs (complete
+#   separation of unseen seeds, one-sided at 5%), shows neither that lead nor a gain from the history alone: the fresh
+#   delayed-history seeds (2,796, 1,174, 2,687) did not all end above the fresh plain undelayed ones (406, 1,628,
+#   382), and neither did the history on the undelayed robot (3,173, 2,720, 1,470); one-sided $p = 0.10$ each. In
+#   each question 8 of the 9 pairs of seeds went the history's way, one fresh plain seed (1,628) alone ending above a
+#   history seed, and the IQMs are 2,219 and 2,454 against 805. So the history's lead is neither established nor
+#   shown to be seed noise: three seeds a side cannot settle it. Whether past observations or past actions would
+#   carry it is not tested.
 # * **Data reuse**: relabelled rewards equal the new environment's, exactly, and the two continuations of each seed
 #   evaluated the same policy at 0 new steps (equal evaluations). On Hopper asked to run at 1 m/s, reuse is not shown
 #   to pay: at 5k and at 30k new steps the relabelled continuation's seeds overlap both the stale continuation's and
@@ -1808,7 +1817,7 @@ def seeds_overlap(a, b) -> bool:
     return separation_everywhere([(a, b)]) is None
 
 
-PENDING = {"ch07-delay1-history4-fresh", "ch07-history4", "ch07-undelayed-fresh"}  # the list's pending
+PENDING: set[str] = set()  # the list's pending: none, every run of the chapter is in
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7]
 complete = {name: experiment_state(plan, name).complete for name in CH07}
 if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own results, the list must be up to date
@@ -1873,9 +1882,21 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     assert plain_delayed.best < undelayed.worst and history_delayed.worst > plain_delayed.best
     assert history_delayed.worst > undelayed.best  # the ordering the follow-up's prose starts from
     plain_hopper = statistics_at(plan.results("ch05-robots-100k")["Hopper-v5"], REFERENCE_STEPS)  # chapter 5's
-    assert history_delayed.worst > max(plain_hopper.best, undelayed.best)  # "every synchronous run of plain SAC"
-    assert history_delayed.best < lead200_hopper.best == max(lead200_hopper.returns)  # "though not above ... 2,172"
-    assert round(lead200_hopper.best) == 2172
+    assert history_delayed.worst > max(plain_hopper.best, undelayed.best)  # section 4: "when these runs ended"
+    assert round(lead200_hopper.best) == 2172  # section 4's argument (a)
+    # the follow-up, by the rule fixed before its runs: both questions fail, 8 of 9 pairs each the history's way
+    fresh_history, undelayed_history = follow_up["delay 1, history 4, fresh seeds"], follow_up["no delay, history 4"]
+    assert [round(r) for r in fresh_history.returns] == [2796, 1174, 2687]
+    assert [round(r) for r in fresh_plain.returns] == [406, 1628, 382]
+    assert [round(r) for r in undelayed_history.returns] == [3173, 2720, 1470]
+    assert [round(r) for r in fresh_plain.returns if r > history_delayed.worst] == [1628]  # "one has since ended"
+    for group in (fresh_history, undelayed_history):
+        assert group.worst < fresh_plain.best  # the question fails
+        assert math.isclose(rank_test_p(group.returns, fresh_plain.returns, alternative="greater"), 0.1)
+        assert sum(a > b for a in group.returns for b in fresh_plain.returns) == 8
+    assert [round(b) for b in fresh_plain.returns
+            if any(b > a for group in (fresh_history, undelayed_history) for a in group.returns)] == [1628]
+    assert [round(g.iqm) for g in (fresh_history, undelayed_history, fresh_plain)] == [2219, 2454, 805]
     assert all(math.isclose(rank_test_p(a.returns, b.returns), 0.1) for a, b in (
         (plain_delayed, undelayed), (history_delayed, plain_delayed), (history_delayed, undelayed)))
     # data reuse: the claim not met at either step, the relabelled seeds overlapping both other arms
@@ -1928,7 +1949,7 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     assert max(f["p99_us"] for f in figures.values()) < HOPPER_DT * 1e6 / 4  # "well within" the period
     print("every sentence of the list above holds on the committed results"
           + ("" if not QUICK else " (the smoothness figures of full mode not checked: quick mode)")
-          + "; pending: " + ", ".join(sorted(PENDING)))
+          + ("; pending: " + ", ".join(sorted(PENDING)) if PENDING else "; no run is pending"))
 else:  # simulated results (the chapter's tests): the list describes the book's own, and is not checked here
     print("not the book's own results: the list above is not checked")
 

@@ -217,8 +217,8 @@ def test_the_chapter_reads_the_history_follow_up_by_the_rule_fixed_before_its_ru
     assert "not every undelayed-history seed ended above every fresh plain seed: the question fails" in text
     questions = [line for line in text.splitlines() if line.startswith(("1. ", "2. "))]
     assert len(questions) == 2 and not any("two-sided" in line or "interim" in line for line in questions)
-    assert ("The reading fixed before the follow-up's runs: the lead comes back with fresh seeds (one-sided p = 0.05), "
-            "but the history without the delay does not show it") in text
+    assert ("The reading by the rule fixed before the follow-up's runs: the lead comes back with fresh seeds "
+            "(one-sided p = 0.05), but the history without the delay does not show it") in text
 
 
 def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(monkeypatch, plan):
