@@ -1140,14 +1140,15 @@ print("plotted:", drawn)
 # little"; it mattered: every plain delayed seed ended below every undelayed one. The history's seeds ended above
 # every plain delayed seed, as the pending action predicts, and also above every seed of SAC without any delay
 # (`ch06-twin-q`, 782, 410 and 838), which it does not: the undelayed learner lacks no part of the Markov state.
-# Three explanations fit. (a) Seed noise: three seeds a side order two groups by chance one time in ten. Against it,
-# every synchronous run of plain SAC with the default configuration on the undelayed Hopper-v5 at 100k in this book
-# when these runs ended lay below 1,300, the lowest history seed: `ch06-twin-q`'s three and chapter 5's 610, 699 and
-# 1,204 (older code); of the follow-up's fresh plain seeds below, one has since ended at 1,628.
-# For it, the same learner went higher with something else changed: pink exploration (2,667 and 3,140), the 10 Hz
-# filter (2,484, seed 1) and, with nothing changed but which weights act, the asynchronous loop of section 1 (2,172,
-# seed 1); the seed spread of SAC on Hopper at 100k is wide enough to reach above 2,000. (b) The past observations: the changes over the last
-# steps can be read from them, though Hopper's observation already carries the joint velocities. (c) The past
+# Three explanations fit. (a) Seed noise: three seeds a side order two groups by chance one time in ten. When these
+# runs ended, this argued against it: every synchronous run of this codebase's SAC with the default configuration on
+# the undelayed Hopper-v5 at 100k lay below 1,300, the lowest history seed (`ch06-twin-q`'s three and chapter 5's
+# 610, 699 and 1,204, older code). It no longer does: a fresh plain seed of the follow-up below has since ended at
+# 1,628, above two of the three history seeds. For seed noise, too, the same learner went higher with something
+# else changed: pink exploration (2,667 and 3,140), the 10 Hz filter (2,484, seed 1) and, with nothing changed but
+# which weights act, the asynchronous loop of section 1 (2,172, seed 1): the seed spread of SAC on Hopper at 100k
+# reaches above 2,000. The follow-up's outcome is read below the rule. (b) The past observations: the changes over
+# the last steps can be read from them, though Hopper's observation already carries the joint velocities. (c) The past
 # actions: with them the policy can be autoregressive, choosing each command next to the previous ones. The wider
 # input itself is a small change: the hidden layers stay 256 wide, the first layers take 56 numbers (the critics 59)
 # in place of 11 (14), 11,520 more weights per network, some 16% more parameters. Checked and ruled out as
@@ -1238,8 +1239,8 @@ if follow_up_done:
         else "the lead comes back with fresh seeds (one-sided p = 0.05), but the history without the delay does not "
         "show it: unexplained by these runs." if lead_again else
         "the history helped on the undelayed robot (question 2, one-sided p = 0.05), while its lead over the "
-        "undelayed learner on the delayed robot did not come back with fresh seeds (question 1 fails, weak evidence "
-        "of its absence with three seeds a side)." if history_helps else
+        "undelayed learner on the delayed robot did not come back with fresh seeds (question 1 fails)." if history_helps
+        else
         "the lead is not shown again with fresh seeds, and the history without the delay is not shown to help; "
         "with three seeds a side that does not show the first runs' lead to be seed noise either (the pairs in the "
         "direction asked are counted above)."))
@@ -1774,17 +1775,18 @@ else:
 #   than `agent.act` and about 18 times faster than Stable-Baselines3's `predict`, and every p99 lies well within
 #   Hopper's 8 ms control period; the live latencies are this machine's at this moment.
 # * **Latency and history**: a one-step delay makes the plain observation non-Markovian, shown on two episodes that
-#   share $o_1$ and part at $o_2$; the history holds the pending command. On Hopper at 100k, every seed of SAC with
-#   the plain observation on the delayed robot (312, 225, 354) ended below every seed without the delay (782, 410,
-#   838), and every seed given the 4-step history (1,498, 1,729, 1,300) above every plain delayed seed: orderings of
-#   three seeds a side ($p = 0.10$ each), the strongest so few seeds can give and not significant at 5%. The
-#   history's seeds also ended above every undelayed seed of `ch06-twin-q`, which the pending action cannot explain.
+#   share $o_1$ and part at $o_2$; the history holds the pending command (both asserted live in section 4). On Hopper
+#   at 100k, every seed of SAC with the plain observation on the delayed robot (312, 225, 354) ended below every seed
+#   without the delay (782, 410, 838), and every seed given the 4-step history (1,498, 1,729, 1,300) above every
+#   plain delayed seed: orderings of three seeds a side (two-sided $p = 0.10$ each, no direction having been fixed
+#   before these runs), the strongest so few seeds can give and not significant at 5%. The history's seeds also
+#   ended above every undelayed seed of `ch06-twin-q`, which the pending action cannot explain.
 #   A follow-up chosen after these runs were seen, read by the rule fixed in section 4 before its runs (complete
 #   separation of unseen seeds, one-sided at 5%), shows neither that lead nor a gain from the history alone: the fresh
 #   delayed-history seeds (2,796, 1,174, 2,687) did not all end above the fresh plain undelayed ones (406, 1,628,
 #   382), and neither did the history on the undelayed robot (3,173, 2,720, 1,470); one-sided $p = 0.10$ each. In
 #   each question 8 of the 9 pairs of seeds went the history's way, one fresh plain seed (1,628) alone ending above a
-#   history seed, and the IQMs are 2,219 and 2,454 against 805. So the history's lead is neither established nor
+#   history seed, and the IQMs (outside the rule) are 2,219 and 2,454 against 805. So the history's lead is neither established nor
 #   shown to be seed noise: three seeds a side cannot settle it. Whether past observations or past actions would
 #   carry it is not tested.
 # * **Data reuse**: relabelled rewards equal the new environment's, exactly, and the two continuations of each seed
@@ -1825,7 +1827,7 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     finished_since = sorted(name for name in PENDING if complete[name])
     if finished_since:  # committing a finished run must not break the book; the next edit of the list states it
         print(f"complete since the list above was written, its finding not yet stated there: {finished_since}")
-    # asynchronous sampling, Pendulum: updates, lags and the cap were asserted per run in section 1
+    # asynchronous sampling: updates, lags and the cap were asserted per run in section 1
     for name in ("ch07-async-pendulum-lead8", "ch07-async-pendulum-lead200", "ch07-async-hopper-lead200"):
         recorded, at_cap = async_lags[name]
         assert len(recorded) == 3 and at_cap
@@ -1883,7 +1885,9 @@ if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own resul
     assert history_delayed.worst > undelayed.best  # the ordering the follow-up's prose starts from
     plain_hopper = statistics_at(plan.results("ch05-robots-100k")["Hopper-v5"], REFERENCE_STEPS)  # chapter 5's
     assert history_delayed.worst > max(plain_hopper.best, undelayed.best)  # section 4: "when these runs ended"
-    assert round(lead200_hopper.best) == 2172  # section 4's argument (a)
+    assert round(lead200_hopper.best) == 2172  # section 4's argument (a), with the pink and filtered seeds:
+    assert sorted(round(r) for r in pink.returns if r > 2000) == [2667, 3140]
+    assert [round(r) for r in lowpass.returns if r > 2000] == [2484]
     # the follow-up, by the rule fixed before its runs: both questions fail, 8 of 9 pairs each the history's way
     fresh_history, undelayed_history = follow_up["delay 1, history 4, fresh seeds"], follow_up["no delay, history 4"]
     assert [round(r) for r in fresh_history.returns] == [2796, 1174, 2687]
