@@ -911,23 +911,25 @@ def history_verdict(plain: SeedStatistics | None, stacked: SeedStatistics | None
     if undelayed is not None:
         text += (f" Against SAC without the delay (IQM {undelayed.iqm:,.0f}; undelayed minus delayed, IQM gaps "
                  f"{undelayed.iqm - plain.iqm:+,.0f} for the plain learner, the delay's cost, and "
-                 f"{undelayed.iqm - stacked.iqm:+,.0f} for the history's, where the input differs as well): " + rank_comparison("plain", plain, "undelayed", undelayed) + " "
+                 f"{undelayed.iqm - stacked.iqm:+,.0f} for the history's, where the input differs as well): "
+                 + rank_comparison("plain", plain, "undelayed", undelayed) + " "
                  + rank_comparison("history", stacked, "undelayed", undelayed))
-        both_ahead = undelayed.n_seeds >= 2 and min(stacked.worst, plain.worst) > undelayed.best
+        spread = undelayed.n_seeds >= 2  # one undelayed seed has no spread to be above
+        both_ahead = spread and min(stacked.worst, plain.worst) > undelayed.best
         if both_ahead:  # what the two delayed learners share is the low undelayed seeds
             text += (f" Both delayed learners ended above SAC without any delay, which no account of the delay "
                      f"predicts: the low undelayed seeds are what the two comparisons share, so seed noise is the "
                      f"first reading (rank test p = {rank_test_p(plain.returns, undelayed.returns):.2f} for the "
                      f"plain learner).")
-        elif undelayed.n_seeds >= 2 and stacked.worst > undelayed.best:  # the undelayed learner lacks no state
+        elif spread and stacked.worst > undelayed.best:  # the undelayed learner lacks no state
             text += (f" That the history learner on the delayed robot ended above SAC without any delay is not what "
                      f"the delay predicts: the undelayed learner lacks no part of the Markov state. Either something "
                      f"else in the wider input helps (the past observations, from which the last steps' changes can "
-                     f"be read, or the past actions, with which the policy can be autoregressive), or so few seeds of a "
-                     f"high-variance task mislead (rank test p = "
+                     f"be read, or the past actions, with which the policy can be autoregressive), or so few seeds "
+                     f"of a high-variance task mislead (rank test p = "
                      f"{rank_test_p(stacked.returns, undelayed.returns):.2f}); the same input on the undelayed robot, "
                      f"against fresh undelayed seeds, would bear on it.")
-        elif undelayed.n_seeds >= 2 and plain.worst > undelayed.best:  # the same observation: only the delay differs
+        elif spread and plain.worst > undelayed.best:  # the same observation: only the delay differs
             text += (f" That the plain learner on the delayed robot ended above SAC without any delay, with the same "
                      f"observation, leaves the delay itself or seed noise as the explanation (rank test p = "
                      f"{rank_test_p(plain.returns, undelayed.returns):.2f}); a delay hides information, so noise is "
