@@ -1,21 +1,21 @@
 """Chapter 10 exercises. Fill in each TODO, then grade your work with:  softac grade ch10
 
 Every function takes and returns torch tensors. x is a batch (B, n): B rows, n features; the statistics and the
-learned scale and shift are (n,) vectors, one value per feature."""
+learned scale and shift (the chapter's g and b) are (n,) vectors, one value per feature."""
 import torch
 
 
-def batch_renorm_eval(x, running_mean, running_var, gamma, beta, eps):
+def batch_renorm_eval(x, running_mean, running_var, scale, shift, eps):
     """Eq. (brn-eval): batch renormalisation in evaluation mode,
-    y = gamma * (x - mu) / sqrt(var + eps) + beta, with the running mean mu and variance var.
+    y = scale * (x - mu) / sqrt(var + eps) + shift, with the running mean mu and variance var.
     Returns y (B, n)."""
     # TODO: which statistics does evaluation use? A row's output must not depend on the other rows of the batch.
     raise NotImplementedError
 
 
-def batch_renorm_train(x, running_mean, running_var, gamma, beta, eps, r_max, d_max, warmed_up):
+def batch_renorm_train(x, running_mean, running_var, scale, shift, eps, r_max, d_max, warmed_up):
     """Eq. (brn-train): batch renormalisation in training mode,
-    y = gamma * ((x - mu_B) / sigma_B * r + d) + beta,  sigma_B = sqrt(var_B + eps),  sigma = sqrt(var + eps),
+    y = scale * ((x - mu_B) / sigma_B * r + d) + shift,  sigma_B = sqrt(var_B + eps),  sigma = sqrt(var + eps),
     r = clip(sigma_B / sigma, 1 / r_max, r_max),  d = clip((mu_B - mu) / sigma, -d_max, d_max),
     with mu_B and var_B the batch's mean and variance over its B rows. During the warm-up (warmed_up False),
     r = 1 and d = 0: plain batch normalisation. Returns y (B, n)."""

@@ -1,21 +1,21 @@
 """Chapter 10 exercises, completed. Grade them with:  softac grade ch10 --target solutions
 
 Every function takes and returns torch tensors. x is a batch (B, n): B rows, n features; the statistics and the
-learned scale and shift are (n,) vectors, one value per feature."""
+learned scale and shift (the chapter's g and b) are (n,) vectors, one value per feature."""
 import torch
 
 
-def batch_renorm_eval(x, running_mean, running_var, gamma, beta, eps):
+def batch_renorm_eval(x, running_mean, running_var, scale, shift, eps):
     """Eq. (brn-eval): batch renormalisation in evaluation mode,
-    y = gamma * (x - mu) / sqrt(var + eps) + beta, with the running mean mu and variance var.
+    y = scale * (x - mu) / sqrt(var + eps) + shift, with the running mean mu and variance var.
     Returns y (B, n)."""
     x_hat = (x - running_mean) / torch.sqrt(running_var + eps)
-    return gamma * x_hat + beta
+    return scale * x_hat + shift
 
 
-def batch_renorm_train(x, running_mean, running_var, gamma, beta, eps, r_max, d_max, warmed_up):
+def batch_renorm_train(x, running_mean, running_var, scale, shift, eps, r_max, d_max, warmed_up):
     """Eq. (brn-train): batch renormalisation in training mode,
-    y = gamma * ((x - mu_B) / sigma_B * r + d) + beta,  sigma_B = sqrt(var_B + eps),  sigma = sqrt(var + eps),
+    y = scale * ((x - mu_B) / sigma_B * r + d) + shift,  sigma_B = sqrt(var_B + eps),  sigma = sqrt(var + eps),
     r = clip(sigma_B / sigma, 1 / r_max, r_max),  d = clip((mu_B - mu) / sigma, -d_max, d_max),
     with mu_B and var_B the batch's mean and variance over its B rows. During the warm-up (warmed_up False),
     r = 1 and d = 0: plain batch normalisation. Returns y (B, n)."""
@@ -28,7 +28,7 @@ def batch_renorm_train(x, running_mean, running_var, gamma, beta, eps, r_max, d_
         r = (batch_std / running_std).clamp(1.0 / r_max, r_max).detach()
         d = ((batch_mean - running_mean) / running_std).clamp(-d_max, d_max).detach()
         x_hat = x_hat * r + d
-    return gamma * x_hat + beta
+    return scale * x_hat + shift
 
 
 def running_statistics(running_mean, running_var, x, momentum):

@@ -77,9 +77,9 @@ def check_batch_renorm_train(mod):
         upstream = torch.linspace(-1.0, 2.0, x.numel(), dtype=torch.float64).reshape(x.shape)
         (got * upstream).sum().backward()
         (expected * upstream).sum().backward()
-        expect_close(f"d/dx of sum(g * y) on {what} (r and d are constants under the gradient; mu_B and sigma_B "
+        expect_close(f"d/dx of sum(w * y), w fixed weights, on {what} (r and d are constants under the gradient; mu_B and sigma_B "
                      "are not)", x_in.grad, x_ref.grad, atol=1e-9, rtol=1e-9)
-        expect_close(f"d/dgamma of sum(g * y) on {what}", gamma_in.grad, gamma_ref.grad, atol=1e-9, rtol=1e-9)
+        expect_close(f"d/dscale of sum(w * y) on {what}", gamma_in.grad, gamma_ref.grad, atol=1e-9, rtol=1e-9)
 
 
 @exercise("ch10", "running_statistics")
