@@ -113,12 +113,15 @@ assert [agent_class(tiny[name]) for name in OFF_POLICY] == [SAC, DDPG, TD3, SACv
 #
 # $$ y = r + \gamma (1 - d)\, Q_{\bar\theta}\big(s', \mu_{\bar\phi}(s')\big), \tag{ddpg-target} $$
 #
-# $$ L(\theta) = \mathbb E_{\mathcal D}\big[(Q_\theta(s, a) - y)^2\big] + \tfrac{\kappa}{2}\lVert\theta\rVert^2, \quad \kappa = 10^{-2}. \tag{ddpg-critic-loss} $$
+# $$ \begin{aligned} L(\theta) &= \mathbb E_{\mathcal D}\big[(Q_\theta(s, a) - y)^2\big] \\
+# &\quad + \tfrac{\kappa}{2}\lVert\theta\rVert^2, \\
+# \kappa &= 10^{-2}. \end{aligned} \tag{ddpg-critic-loss} $$
 #
 # The weight decay is Adam's (see the Reproducibility notes). The actor climbs the critic along the deterministic
 # policy gradient (Silver et al. 2014), the gradient of $\mathbb E_s[Q_\theta(s, \mu_\phi(s))]$:
 #
-# $$ \nabla_\phi J(\phi) = \mathbb E_{s \sim \mathcal D}\Big[\nabla_a Q_\theta(s, a)\big|_{a = \mu_\phi(s)}\, \nabla_\phi \mu_\phi(s)\Big]. \tag{dpg} $$
+# $$ \begin{aligned} \nabla_\phi J(\phi) &= \mathbb E_{s \sim \mathcal D}\Big[\nabla_a Q_\theta(s, a)\big|_{a = \mu_\phi(s)} \\
+# &\quad \nabla_\phi \mu_\phi(s)\Big]. \end{aligned} \tag{dpg} $$
 #
 # A deterministic actor does not explore, so DDPG adds noise to its action. softac's actors act in chapter 4's
 # normalised box, $\tilde a \in [-1, 1]^{\dim A}$. The environment gets $a = c + h \odot \tilde a$, with $c$ and $h$ the
@@ -129,7 +132,8 @@ assert [agent_class(tiny[name]) for name in OFF_POLICY] == [SAC, DDPG, TD3, SACv
 # DDPG's noise $n_t$ is an Ornstein-Uhlenbeck process with mean 0: one step of $dn = -\theta n\,dt + \sigma\,dW$ per
 # environment step. (Here $\theta$ and $\sigma$ belong to the process, not to the networks.)
 #
-# $$ n_{t+1} = n_t - \theta n_t\,\Delta t + \sigma\sqrt{\Delta t}\,\varepsilon_t, \quad \varepsilon_t \sim \mathcal N(0, I). \tag{ou-process} $$
+# $$ \begin{aligned} n_{t+1} &= n_t - \theta n_t\,\Delta t + \sigma\sqrt{\Delta t}\,\varepsilon_t, \\
+# \varepsilon_t &\sim \mathcal N(0, I). \end{aligned} \tag{ou-process} $$
 #
 # Taking expectations step by step, it falls back to 0 geometrically:
 #
@@ -240,7 +244,9 @@ plt.show()
 # **Target policy smoothing.** The target action gets clipped noise, so the critic is fitted to a small neighbourhood
 # of the target action, not to one point that a deterministic actor could exploit:
 #
-# $$ a' = \operatorname{clip}\big(\mu_{\bar\phi}(s') + \operatorname{clip}(\tilde\sigma\varepsilon, -c_{\text{clip}}, c_{\text{clip}}), -1, 1\big), \quad \varepsilon \sim \mathcal N(0, I). \tag{td3-smoothing} $$
+# $$ \begin{aligned} a' &= \operatorname{clip}\big(\mu_{\bar\phi}(s') \\
+# &\quad + \operatorname{clip}(\tilde\sigma\varepsilon, -c_{\text{clip}}, c_{\text{clip}}), -1, 1\big), \\
+# \varepsilon &\sim \mathcal N(0, I). \end{aligned} \tag{td3-smoothing} $$
 #
 # Here $\tilde\sigma = 0.2$ and $c_{\text{clip}} = 0.5$ are in normalised units, as in the authors' code. The outer
 # clip to the box is also their code's (see the Reproducibility notes).
@@ -400,7 +406,9 @@ plt.show()
 # them a soft state-value network $V_\psi$ with a Polyak-averaged target $V_{\bar\psi}$. $V$ regresses on chapter 2's
 # soft value, estimated with one fresh action of the current policy per state and the *online* critics:
 #
-# $$ \hat V(s) = \min_{j=1,2} Q_{\theta_j}(s, a) - \alpha \log\pi_\phi(a \mid s), \quad a \sim \pi_\phi(\cdot \mid s), \tag{v1-value-target} $$
+# $$ \begin{aligned} \hat V(s) &= \min_{j=1,2} Q_{\theta_j}(s, a) \\
+# &\quad - \alpha \log\pi_\phi(a \mid s), \\
+# a &\sim \pi_\phi(\cdot \mid s), \end{aligned} \tag{v1-value-target} $$
 #
 # $$ J_V(\psi) = \mathbb E_{s \sim \mathcal D}\Big[\tfrac12\big(V_\psi(s) - \hat V(s)\big)^2\Big]. \tag{v1-value-loss} $$
 #
@@ -408,7 +416,8 @@ plt.show()
 #
 # $$ \hat Q(s, a) = r + \gamma (1 - d)\, V_{\bar\psi}(s'), \tag{v1-q-target} $$
 #
-# $$ J_Q(\theta) = \sum_{j=1,2} \mathbb E_{\mathcal D}\Big[\tfrac12\big(Q_{\theta_j}(s, a) - \hat Q(s, a)\big)^2\Big]. \tag{v1-q-loss} $$
+# $$ \begin{aligned} J_Q(\theta) &= \sum_{j=1,2} \mathbb E_{\mathcal D}\Big[\tfrac12\big(Q_{\theta_j}(s, a) \\
+# &\quad - \hat Q(s, a)\big)^2\Big]. \end{aligned} \tag{v1-q-loss} $$
 #
 # The actor's loss is chapter 4's eq. (policy-loss). The temperature is fixed: the paper scales rewards by 5 at
 # $\alpha = 1$, which has the same optimal policy as the unscaled reward at $\alpha = 1/5$, so softac's SAC v1 uses
@@ -457,7 +466,9 @@ config_source(SACv1Config)
 # it, chapter 4.) With $r_t(\vartheta) = \pi_\vartheta(u_t \mid s_t) / \pi_{\text{old}}(u_t \mid s_t)$ the probability
 # ratio of that stored sample, and $\hat A_t$ an advantage estimate, the clipped surrogate to be maximised is
 #
-# $$ L^{\mathrm{CLIP}}_t(\vartheta) = \min\big(r_t(\vartheta)\hat A_t,\ \operatorname{clip}(r_t(\vartheta), 1 - \epsilon, 1 + \epsilon)\,\hat A_t\big), \quad \epsilon = 0.2. \tag{ppo-clip} $$
+# $$ \begin{aligned} & L^{\mathrm{CLIP}}_t(\vartheta) = \min\big(r_t(\vartheta)\hat A_t, \\
+# &\quad \operatorname{clip}(r_t(\vartheta), 1 - \epsilon, 1 + \epsilon)\,\hat A_t\big), \\
+# & \epsilon = 0.2. \end{aligned} \tag{ppo-clip} $$
 #
 # The min makes it a pessimistic bound on the unclipped surrogate. A ratio that moves the way $\hat A_t$ rewards stops
 # paying beyond $1 \pm \epsilon$: its gradient is zero there. A ratio that moves against $\hat A_t$ is never clipped.
@@ -482,7 +493,8 @@ config_source(SACv1Config)
 #
 # and each minibatch step ascends
 #
-# $$ \mathbb E_t\big[L^{\mathrm{CLIP}}_t\big] - c_1 L^{\mathrm{VF}} + c_2\, \mathcal H[\pi_\vartheta], \quad c_1 = 0.5,\ c_2 = 0. \tag{ppo-objective} $$
+# $$ \begin{gathered} \mathbb E_t\big[L^{\mathrm{CLIP}}_t\big] - c_1 L^{\mathrm{VF}} + c_2\, \mathcal H[\pi_\vartheta], \\
+# c_1 = 0.5,\ c_2 = 0. \end{gathered} \tag{ppo-objective} $$
 #
 # $c_2 = 0$ is the paper's: no entropy bonus on MuJoCo. Beyond the paper, softac's PPO uses what the common MuJoCo
 # implementations add (see the Reproducibility notes).
@@ -838,7 +850,8 @@ plt.show()
 # reward plus the entropy bonus of every *later* action: none for the action it is given, and none after a
 # termination. Unrolled one step at a time (the steps are in the Reproducibility notes), it is
 #
-# $$ Q^\pi(s_t, a_t) = \mathbb E\Big[r_t + \sum_{k \ge 1} \gamma^k \big(r_{t+k} - \alpha \log\pi(a_{t+k} \mid s_{t+k})\big)\Big], \tag{soft-mc-return} $$
+# $$ \begin{aligned} & Q^\pi(s_t, a_t) = \mathbb E\Big[r_t + \sum_{k \ge 1} \gamma^k \big(r_{t+k} \\
+# &\quad - \alpha \log\pi(a_{t+k} \mid s_{t+k})\big)\Big], \end{aligned} \tag{soft-mc-return} $$
 #
 # with $\log\pi$ in chapter 4's normalised units and $\alpha$ the temperature at the time of the measurement. One
 # episode's sum inside the expectation is the soft Monte-Carlo return $G^{\mathrm{soft}}_t$; its plain part $G_t =
@@ -950,7 +963,8 @@ plt.show()
 # is SAC with that one piece changed. Per action dimension its actor outputs two concentrations, $p$ and $q$ (the
 # Beta's usual $\alpha$ and $\beta$, renamed because $\alpha$ here is the temperature):
 #
-# $$ p(s) = 1 + \operatorname{softplus}(z_p(s)), \quad q(s) = 1 + \operatorname{softplus}(z_q(s)), \tag{beta-concentrations} $$
+# $$ \begin{aligned} p(s) &= 1 + \operatorname{softplus}(z_p(s)), \\
+# q(s) &= 1 + \operatorname{softplus}(z_q(s)), \end{aligned} \tag{beta-concentrations} $$
 #
 # with $z_p, z_q$ the network's two outputs. Both concentrations are above 1, so that each density is unimodal and
 # vanishes at both ends (Chou et al.'s choice). A sample $x \sim \mathrm{Beta}(p, q)$ on $(0, 1)$ becomes the
@@ -958,9 +972,14 @@ plt.show()
 # Every $\log\pi$ in SAC is measured in these normalised units (chapter 4). Each coordinate's Jacobian is
 # $d\tilde a / dx = 2$, so
 #
-# $$ \log\pi(\tilde a \mid s) = \sum_i \Big[(p_i - 1)\log x_i + (q_i - 1)\log(1 - x_i) - \log B(p_i, q_i) - \log 2\Big], \tag{beta-log-prob} $$
+# $$ \begin{aligned} & \log\pi(\tilde a \mid s) = \sum_i \Big[(p_i - 1)\log x_i \\
+# &\quad + (q_i - 1)\log(1 - x_i) \\
+# &\quad - \log B(p_i, q_i) - \log 2\Big], \end{aligned} \tag{beta-log-prob} $$
 #
-# $$ \mathcal H[\tilde a] = \sum_i \Big[\log B(p_i, q_i) - (p_i - 1)\psi(p_i) - (q_i - 1)\psi(q_i) + (p_i + q_i - 2)\psi(p_i + q_i) + \log 2\Big], \tag{beta-entropy} $$
+# $$ \begin{aligned} & \mathcal H[\tilde a] = \sum_i \Big[\log B(p_i, q_i) \\
+# &\quad - (p_i - 1)\psi(p_i) - (q_i - 1)\psi(q_i) \\
+# &\quad + (p_i + q_i - 2)\psi(p_i + q_i) \\
+# &\quad + \log 2\Big], \end{aligned} \tag{beta-entropy} $$
 #
 # with $B$ the Beta function and $\psi$ the digamma function (the Reproducibility notes check both against SciPy).
 # Sampling is reparameterised (torch's `Beta.rsample`; see the Reproducibility notes), so the actor's gradient flows

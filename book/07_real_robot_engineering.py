@@ -152,7 +152,8 @@ plt.show()
 # Two numbers describe such a loop. The **update-to-data ratio** $\kappa$ caps the learner: with $n$ transitions in,
 # it may have done at most
 #
-# $$ U_{\max}(n) = \max\big(0, \lfloor \kappa\,(n - s_0) \rfloor\big), \qquad s_0 = \max(\text{random steps},\ \text{batch} - 1), \tag{update-to-data} $$
+# $$ \begin{gathered} U_{\max}(n) = \max\big(0, \lfloor \kappa\,(n - s_0) \rfloor\big), \\
+# s_0 = \max(\text{random steps},\ \text{batch} - 1), \end{gathered} \tag{update-to-data} $$
 #
 # updates. At $\kappa = 1$ this is the Trainer's own count; `update_ratio=None` lets the learner run freely. The
 # **policy lag** of transition $i$ is how many updates old the weights that chose its action are when the learner
@@ -486,7 +487,9 @@ plt.show()
 #
 # The remedy is to correlate $\varepsilon_t$ in time while keeping it $\mathcal N(0, I)$ at every step:
 #
-# $$ \varepsilon_{t+1} = \rho\, \varepsilon_t + \sqrt{1 - \rho^2}\, \xi_t, \qquad \xi_t \sim \mathcal N(0, I), \quad \varepsilon_0 \sim \mathcal N(0, I). \tag{standard-ou} $$
+# $$ \begin{aligned} \varepsilon_{t+1} &= \rho\, \varepsilon_t + \sqrt{1 - \rho^2}\, \xi_t, \\
+# \xi_t &\sim \mathcal N(0, I), \\
+# \varepsilon_0 &\sim \mathcal N(0, I). \end{aligned} \tag{standard-ou} $$
 #
 # This is the Ornstein-Uhlenbeck process $d\varepsilon = -\lambda\varepsilon\,dt + \sqrt{2\lambda}\,dW$, with
 # $\lambda$ its mean-reversion rate and $W$ a Brownian motion, sampled exactly once per period $T$, with
@@ -622,7 +625,8 @@ plt.show()
 # The second remedy acts on the command rather than on the noise. An actuator with finite bandwidth, or a filter put
 # before the motors, applies
 #
-# $$ \bar a_t = \beta\, \bar a_{t-1} + (1 - \beta)\, a_t, \qquad \bar a_{-1} = \tfrac{1}{2}(\text{low} + \text{high}), \tag{lowpass-action} $$
+# $$ \begin{aligned} \bar a_t &= \beta\, \bar a_{t-1} + (1 - \beta)\, a_t, \\
+# \bar a_{-1} &= \tfrac{1}{2}(\text{low} + \text{high}), \end{aligned} \tag{lowpass-action} $$
 #
 # $$ \beta = e^{-2\pi f_c T}. \tag{lowpass-beta} $$
 #
@@ -932,7 +936,10 @@ if smooth_actor_pairs:
 #
 # On the robot only the deterministic policy runs, once per control period, on whatever computer the robot carries:
 #
-# $$ z_0 = s, \quad z_{l+1} = \operatorname{relu}(W_l z_l + b_l), \quad a = \operatorname{clip}\big(c + h \odot \tanh(W_L z_L + b_L),\ \text{low},\ \text{high}\big). \tag{deployed-policy} $$
+# $$ \begin{aligned} & z_0 = s, \\
+# & z_{l+1} = \operatorname{relu}(W_l z_l + b_l), \\
+# & a = \operatorname{clip}\big(c + h \odot \tanh(W_L z_L + b_L), \\
+# &\quad \text{low},\ \text{high}\big). \end{aligned} \tag{deployed-policy} $$
 #
 # `agent.act` already has a numpy path, so why export? Because the robot's computer should need neither torch nor a
 # pickle, whose loading can run arbitrary code. `export_policy` writes one `.npz` file: each layer as float32 arrays
@@ -1243,7 +1250,8 @@ display(verdict_table([history_reading]))
 # "as fast as possible". The transitions already collected are still true experience of the same dynamics; only their
 # rewards are stale. An off-policy learner can keep them if it can recompute each stored reward,
 #
-# $$ r'_i = R'(s_i, a_i, s'_i, \text{info}_i) \quad \text{for every stored transition } i, \tag{relabel} $$
+# $$ \begin{aligned} & r'_i = R'(s_i, a_i, s'_i, \text{info}_i) \\
+# &\quad \text{for every stored transition } i, \end{aligned} \tag{relabel} $$
 #
 # which needs whatever $R'$ reads. For Hopper that is in the environment's `info` (`x_velocity`, `reward_survive`), so
 # the replay buffer keeps named info values per transition (`ReplayBuffer(info_keys=...)`). `relabel(buffer, reward)`

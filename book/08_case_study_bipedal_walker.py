@@ -152,7 +152,8 @@ assert abs(robot_com[1]) < 1e-9 and all(math.isclose(edge, 0.03) for edge in fee
 #
 # **The reward.** The paper's eq. (9), with the readings of the table of gaps below:
 #
-# $$ r_t = v_x - 3\,p_y^2 - 50\,p_z^2 + 25\,\frac{T_s}{T_f} - 0.02 \sum_{i=1}^{6} \tau_{i,t-1}^2. \tag{biped-reward} $$
+# $$ \begin{aligned} r_t &= v_x - 3\,p_y^2 - 50\,p_z^2 + 25\,\frac{T_s}{T_f} \\
+# &\quad - 0.02 \sum_{i=1}^{6} \tau_{i,t-1}^2. \end{aligned} \tag{biped-reward} $$
 #
 # * $v_x = (x_t - x_{t-1}) / T_s$ pays forward progress. Summed over an episode it telescopes to $(x_T - x_0)/T_s$,
 #   so every metre walked is worth $1/T_s = 40$, however it is walked. (An instantaneous velocity could instead be
@@ -179,8 +180,10 @@ assert abs(robot_com[1]) < 1e-9 and all(math.isclose(edge, 0.03) for edge in fee
 # **The end of an episode.** With $h_t = p_z + 0.625$ m the height of the torso's centre of mass, an episode
 # terminates when
 #
-# $$ h_t \le 0.1\ \mathrm{m} \quad\text{or}\quad \lvert p_y \rvert > 1\ \mathrm{m} \quad\text{or}\quad
-# \max\big(\lvert\text{roll}\rvert, \lvert\text{pitch}\rvert, \lvert\text{yaw}\rvert\big) > 0.7854\ \mathrm{rad}. \tag{biped-termination} $$
+# $$ \begin{aligned} & h_t \le 0.1\ \mathrm{m} \quad\text{or} \\
+# & \lvert p_y \rvert > 1\ \mathrm{m} \quad\text{or} \\
+# & \max\big(\lvert\text{roll}\rvert, \lvert\text{pitch}\rvert, \lvert\text{yaw}\rvert\big) \\
+# &\quad > 0.7854\ \mathrm{rad}. \end{aligned} \tag{biped-termination} $$
 #
 # Reaching $T_f$ is a truncation, not a termination. The learner bootstraps there, since the robot could have gone on
 # walking (chapter 4's rule): its target keeps $\gamma V(s')$ at $T_f$ and drops it only after a termination.
