@@ -26,10 +26,11 @@
 # RL adds a bonus, at every visited state, for how *uncertain* the policy still is about its action:
 #
 # $$
-# \begin{gathered}
-# J(\pi) = \sum_t \mathbb{E}_{(s_t, a_t) \sim \rho_\pi}\big[\, r(s_t, a_t) + \alpha\, \mathcal{H}(\pi(\cdot \mid s_t)) \,\big],
-# \\ \mathcal{H}(p) = -\sum_a p(a) \log p(a).
-# \end{gathered} \tag{maxent-objective}
+# \begin{aligned}
+# J(\pi) &= \sum_t \mathbb{E}_{(s_t, a_t) \sim \rho_\pi}\big[\, r(s_t, a_t)
+# \\ &\qquad + \alpha\, \mathcal{H}(\pi(\cdot \mid s_t)) \,\big],
+# \\ \mathcal{H}(p) &= -\sum_a p(a) \log p(a).
+# \end{aligned} \tag{maxent-objective}
 # $$
 #
 # The temperature $\alpha \ge 0$ sets the exchange rate between reward and entropy (in nats).
@@ -212,14 +213,15 @@ assert min(mass_near[0.05]) >= 0.25 and sum(mass_near[0.05]) >= 0.95
 # For continuous actions a policy is a density, and its (differential) entropy for a Gaussian with
 # standard deviations $\sigma_i$ in $d$ dimensions has a closed form that does not depend on the mean:
 #
-# $$ \mathcal{H}(\mathcal{N}(\mu, \mathrm{diag}\,\sigma^2)) = \sum_{i=1}^d \log \sigma_i + \tfrac{d}{2} \log (2 \pi e). \tag{gaussian-entropy} $$
+# $$ \begin{aligned} \mathcal{H}(\mathcal{N}(\mu, \mathrm{diag}\,\sigma^2)) &= \sum_{i=1}^d \log \sigma_i
+# \\ &\quad + \tfrac{d}{2} \log (2 \pi e). \end{aligned} \tag{gaussian-entropy} $$
 #
 # Unlike a discrete entropy it can be negative (in one dimension, for $\sigma < 1/\sqrt{2\pi e} \approx 0.24$).
 # To *optimise* $\mathbb{E}_{a \sim \mathcal{N}(\mu, \sigma^2)}[r(a)]$ by gradient ascent we write the sample
 # as a differentiable function of the parameters and independent noise,
 #
-# $$ a = \mu + \sigma\, \varepsilon, \quad \varepsilon \sim \mathcal{N}(0, 1), \qquad
-# \nabla_{\mu,\sigma} \mathbb{E}[r(a)] = \mathbb{E}_\varepsilon[\nabla_{\mu,\sigma}\, r(\mu + \sigma \varepsilon)]. \tag{reparameterisation} $$
+# $$ \begin{gathered} a = \mu + \sigma\, \varepsilon, \quad \varepsilon \sim \mathcal{N}(0, 1),
+# \\ \nabla_{\mu,\sigma} \mathbb{E}[r(a)] = \mathbb{E}_\varepsilon[\nabla_{\mu,\sigma}\, r(\mu + \sigma \varepsilon)]. \end{gathered} \tag{reparameterisation} $$
 #
 # This is the trick SAC's actor uses (chapter 4). Take $r(a) = -(a - 1)^2$. Then
 # $J(\mu, \sigma) = -(\mu - 1)^2 - \sigma^2 + \alpha(\log \sigma + \tfrac12 \log 2\pi e)$, maximised at
@@ -277,7 +279,8 @@ assert abs(final_mean - 1) < 0.05 and abs(final_sigma - math.sqrt(alpha / 2)) < 
 # For $a \sim \mathcal{N}(\mu, \sigma^2)$ there are two unbiased one-sample estimates of $\partial_\mu \mathbb{E}[r(a)]$:
 #
 # $$ \begin{aligned} \hat g_{\text{rep}} &= r'(\mu + \sigma \varepsilon), \\
-# \hat g_{\text{sf}} &= \big(r(a) - b\big)\, \partial_\mu \log \mathcal{N}(a; \mu, \sigma^2) = \big(r(a) - b\big) \frac{a - \mu}{\sigma^2}, \end{aligned} \tag{gradient-estimators} $$
+# \hat g_{\text{sf}} &= \big(r(a) - b\big)\, \partial_\mu \log \mathcal{N}(a; \mu, \sigma^2)
+# \\ &= \big(r(a) - b\big) \frac{a - \mu}{\sigma^2}, \end{aligned} \tag{gradient-estimators} $$
 #
 # the reparameterised one (eq. reparameterisation) and the score-function (REINFORCE) one. The baseline $b$
 # is any constant: it leaves the mean unchanged because $\mathbb{E}[\partial_\mu \log \mathcal{N}(a; \mu, \sigma^2)] = 0$.

@@ -28,9 +28,11 @@
 # For a policy $\pi$, the soft state value adds the entropy bonus of the current state to the soft
 # action value, and the soft Bellman operator backs that value up one step:
 #
-# $$ V^\pi(s) = \mathbb{E}_{a \sim \pi(\cdot|s)}\big[\,Q(s, a) - \alpha \log \pi(a \mid s)\,\big], \tag{soft-state-value} $$
+# $$ \begin{aligned} V^\pi(s) &= \mathbb{E}_{a \sim \pi(\cdot|s)}\big[\,Q(s, a)
+# \\ &\qquad - \alpha \log \pi(a \mid s)\,\big], \end{aligned} \tag{soft-state-value} $$
 #
-# $$ (\mathcal{T}^\pi Q)(s, a) = r(s, a) + \gamma\, \mathbb{E}_{s' \sim P(\cdot|s,a)}\big[V^\pi(s')\big]. \tag{soft-bellman} $$
+# $$ \begin{aligned} &(\mathcal{T}^\pi Q)(s, a) = r(s, a)
+# \\ &\quad + \gamma\, \mathbb{E}_{s' \sim P(\cdot|s,a)}\big[V^\pi(s')\big]. \end{aligned} \tag{soft-bellman} $$
 #
 # **Soft policy evaluation** finds $Q^\pi$, the fixed point of $\mathcal{T}^\pi$. **Soft policy improvement**
 # replaces $\pi$ by the Boltzmann policy of its soft Q-function, which is chapter 1's one-step solution
@@ -40,7 +42,8 @@
 #
 # At the optimum the two are consistent, and the state value becomes a soft maximum:
 #
-# $$ V^*(s) = \alpha \log \sum_a \exp(Q^*(s, a)/\alpha), \qquad Q^* = r + \gamma P V^*. \tag{soft-optimal-value} $$
+# $$ \begin{gathered} V^*(s) = \alpha \log \sum_a \exp(Q^*(s, a)/\alpha),
+# \\ Q^* = r + \gamma P V^*. \end{gathered} \tag{soft-optimal-value} $$
 #
 # with $V^* = 0$ at terminal states. Iterating the right-hand identity directly is **soft value iteration**, an
 # independent route to the same fixed point.

@@ -26,8 +26,9 @@
 # Ask for the largest expected return among policies whose expected entropy, at every step, is at least a
 # target $\bar{\mathcal{H}}$:
 #
-# $$ \max_{\pi_{0:T}} \; \mathbb{E}_{\rho_\pi}\Big[\sum_{t=0}^T r(s_t, a_t)\Big]
-# \quad \text{s.t.} \quad \mathbb{E}_{(s_t, a_t) \sim \rho_\pi}\big[-\log \pi_t(a_t \mid s_t)\big] \ge \bar{\mathcal{H}} \quad \forall t. \tag{constrained} $$
+# $$ \begin{aligned} &\max_{\pi_{0:T}} \; \mathbb{E}_{\rho_\pi}\Big[\sum_{t=0}^T r(s_t, a_t)\Big]
+# \\ &\quad \text{s.t.} \quad \mathbb{E}_{(s_t, a_t) \sim \rho_\pi}\big[-\log \pi_t(a_t \mid s_t)\big]
+# \\ &\qquad \ge \bar{\mathcal{H}} \quad \forall t. \end{aligned} \tag{constrained} $$
 #
 # Only the *average* entropy over the states visited at step $t$ is constrained: the policy may be nearly
 # deterministic where precision matters and random elsewhere.
@@ -36,24 +37,33 @@
 #
 # Attach a multiplier $\alpha_t \ge 0$ to each step's constraint and collect them in one Lagrangian:
 #
-# $$ L(\pi, \alpha) = \mathbb{E}_{\rho_\pi}\Big[\sum_{t=0}^T r(s_t, a_t)\Big] + \sum_{t=0}^T \alpha_t \Big(\mathbb{E}_{\rho_\pi}\big[-\log\pi_t(a_t \mid s_t)\big] - \bar{\mathcal H}\Big). \tag{lagrangian} $$
+# $$ \begin{aligned} &L(\pi, \alpha) = \mathbb{E}_{\rho_\pi}\Big[\sum_{t=0}^T r(s_t, a_t)\Big]
+# \\ &\quad + \sum_{t=0}^T \alpha_t \Big(\mathbb{E}_{\rho_\pi}\big[-\log\pi_t(a_t \mid s_t)\big]
+# \\ &\qquad - \bar{\mathcal H}\Big). \end{aligned} \tag{lagrangian} $$
 #
 # *For fixed $\alpha$ the maximisation over $\pi$ is soft RL* with temperature $\alpha_t$ at step $t$: the objective is
 # $\mathbb{E}[\sum_t r_t - \alpha_t \log \pi_t]$ minus the constant $\bar{\mathcal H}\sum_t \alpha_t$, a finite-horizon version of chapter 2's
 # maximum-entropy objective, and backward soft dynamic programming maximises it from every state at once. With $Q_T = r$,
 #
-# $$ Q_t(s_t, a_t) = r(s_t, a_t) + \mathbb{E}_{s_{t+1}}\Big[\mathbb{E}_{a_{t+1} \sim \pi_{t+1}}\big[Q_{t+1}(s_{t+1}, a_{t+1}) - \alpha_{t+1} \log \pi_{t+1}(a_{t+1} \mid s_{t+1})\big]\Big], \quad \pi_t(\cdot \mid s) \propto e^{Q_t(s, \cdot)/\alpha_t}. \tag{soft-q-recursion} $$
+# $$ \begin{aligned} &Q_t(s_t, a_t) = r(s_t, a_t)
+# \\ &\quad + \mathbb{E}_{s_{t+1}}\Big[\mathbb{E}_{a_{t+1} \sim \pi_{t+1}}\big[Q_{t+1}(s_{t+1}, a_{t+1})
+# \\ &\qquad - \alpha_{t+1} \log \pi_{t+1}(a_{t+1} \mid s_{t+1})\big]\Big],
+# \\ &\pi_t(\cdot \mid s) \propto e^{Q_t(s, \cdot)/\alpha_t}. \end{aligned} \tag{soft-q-recursion} $$
 #
 # That the state distribution $\rho_t$ depends on the earlier policies does not matter here: dynamic programming
 # is optimal for every start. The maximum is the *dual function*
 #
-# $$ g(\alpha) = \max_\pi L(\pi, \alpha) = \mathbb{E}_{\pi_\alpha}\Big[\sum_{t=0}^T \big(r(s_t, a_t) - \alpha_t \log \pi_{\alpha,t}(a_t \mid s_t)\big)\Big] - \bar{\mathcal H} \sum_{t=0}^T \alpha_t, \tag{dual-function} $$
+# $$ \begin{aligned} g(\alpha) &= \max_\pi L(\pi, \alpha)
+# \\ &= \mathbb{E}_{\pi_\alpha}\Big[\sum_{t=0}^T \big(r(s_t, a_t)
+# \\ &\qquad - \alpha_t \log \pi_{\alpha,t}(a_t \mid s_t)\big)\Big]
+# \\ &\quad - \bar{\mathcal H} \sum_{t=0}^T \alpha_t, \end{aligned} \tag{dual-function} $$
 #
 # where $\pi_\alpha$ is the soft-DP policy. *Weak duality:* a feasible $\pi$ makes every bracket in (lagrangian)
 # non-negative, so $\mathbb{E}_\pi[\sum_t r_t] \le L(\pi, \alpha) \le g(\alpha)$ for every $\alpha \ge 0$. *Strong duality*
 # says the best such bound is tight:
 #
-# $$ \max_{\pi:\ \text{constraints of (constrained)}} \mathbb{E}_{\rho_\pi}\Big[\sum_{t=0}^T r(s_t, a_t)\Big] = \min_{\alpha \ge 0}\, g(\alpha). \tag{dual} $$
+# $$ \begin{aligned} &\max_{\substack{\pi:\ \text{constraints} \\ \text{of (constrained)}}} \mathbb{E}_{\rho_\pi}\Big[\sum_{t=0}^T r(s_t, a_t)\Big] =
+# \\ &\quad \min_{\alpha \ge 0}\, g(\alpha). \end{aligned} \tag{dual} $$
 #
 # *Why (dual) holds.* Write the problem in the occupancy measures $d_t(s, a) = \Pr(s_t = s, a_t = a)$. They obey
 # linear flow constraints, $\sum_a d_0(s, a) = \mu_0(s)$ and $\sum_a d_{t+1}(s', a) = \sum_{s, a} P(s' \mid s, a)\, d_t(s, a)$
@@ -75,7 +85,8 @@
 # maximisers share one gradient). Then $g$ is differentiable and its gradient is the constraint function at that
 # maximiser (where some $\alpha_t = 0$ and the greedy policy has ties, it is a subgradient):
 #
-# $$ \alpha^* = \arg\min_{\alpha \ge 0}\, g(\alpha), \qquad \frac{\partial g}{\partial \alpha_t} = \mathbb{E}_{\rho_t}\big[\mathcal H(\pi_{\alpha,t})\big] - \bar{\mathcal H}. \tag{alpha-star} $$
+# $$ \begin{gathered} \alpha^* = \arg\min_{\alpha \ge 0}\, g(\alpha),
+# \\ \frac{\partial g}{\partial \alpha_t} = \mathbb{E}_{\rho_t}\big[\mathcal H(\pi_{\alpha,t})\big] - \bar{\mathcal H}. \end{gathered} \tag{alpha-star} $$
 #
 # The KKT conditions follow: at $\alpha^*$ every step with $\alpha_t^* > 0$ meets the target exactly, and a step with
 # $\alpha_t^* = 0$ is one where the greedy policy already meets or exceeds it (complementary slackness). For fixed $Q_t$
@@ -100,21 +111,27 @@
 # the states in the replay buffer $\mathcal D$. Exact minimisation over $\alpha$ is replaced by one gradient step
 # per update (*truncated dual gradient descent*) on
 #
-# $$ J(\alpha) = \mathbb{E}_{s \sim \mathcal{D},\, a \sim \pi(\cdot|s)}\big[-\alpha \log \pi(a \mid s) - \alpha \bar{\mathcal{H}}\big], \tag{temperature-loss} $$
+# $$ \begin{aligned} J(\alpha) &= \mathbb{E}_{s \sim \mathcal{D},\, a \sim \pi(\cdot|s)}\big[-\alpha \log \pi(a \mid s)
+# \\ &\qquad - \alpha \bar{\mathcal{H}}\big], \end{aligned} \tag{temperature-loss} $$
 #
-# $$ \frac{\partial J}{\partial \alpha} = \mathcal{H}(\pi) - \bar{\mathcal{H}}: \quad \alpha \leftarrow \max\big(0, \alpha - \lambda (\mathcal{H}(\pi) - \bar{\mathcal{H}})\big) \quad \text{(plain projected gradient descent)}. \tag{dual-gradient} $$
+# $$ \begin{gathered} \frac{\partial J}{\partial \alpha} = \mathcal{H}(\pi) - \bar{\mathcal{H}}:
+# \\ \alpha \leftarrow \max\big(0, \alpha - \lambda (\mathcal{H}(\pi) - \bar{\mathcal{H}})\big)
+# \\ \text{(plain projected gradient descent)}. \end{gathered} \tag{dual-gradient} $$
 #
 # Entropy below target raises $\alpha$; above target lowers it. Implementations optimise $\log\alpha$ instead, with
 # the surrogate loss
 #
-# $$ J(\log\alpha) = \mathbb{E}_{s \sim \mathcal{D},\, a \sim \pi}\big[-\log\alpha\,(\log\pi(a \mid s) + \bar{\mathcal H})\big], \tag{log-temperature-loss} $$
+# $$ \begin{aligned} &J(\log\alpha) =
+# \\ &\quad \mathbb{E}_{s \sim \mathcal{D},\, a \sim \pi}\big[-\log\alpha\,(\log\pi(a \mid s)
+# \\ &\qquad + \bar{\mathcal H})\big], \end{aligned} \tag{log-temperature-loss} $$
 #
 # whose gradient in $\log\alpha$ is the same $\mathcal H - \bar{\mathcal H}$: same fixed point, no projection needed (softlearning, SB3 and
 # softac use this form; CleanRL differentiates $J(e^{\log\alpha})$ instead, whose gradient $\alpha(\mathcal H - \bar{\mathcal H})$ has the same
 # sign and zero and, under Adam, nearly the same step). Under plain
 # gradient descent a step multiplies $\alpha$ by $e^{-\lambda(\mathcal H - \bar{\mathcal H})}$:
 #
-# $$ \log\alpha \leftarrow \log\alpha - \lambda\,(\mathcal{H}(\pi) - \bar{\mathcal{H}}) \quad \text{(plain gradient descent)}. \tag{log-temperature-step} $$
+# $$ \begin{aligned} &\log\alpha \leftarrow \log\alpha - \lambda\,(\mathcal{H}(\pi) - \bar{\mathcal{H}})
+# \\ &\quad \text{(plain gradient descent)}. \end{aligned} \tag{log-temperature-step} $$
 #
 # **The optimiser SAC uses is Adam**, and Adam changes the step. It moves $\log\alpha$ by
 # $-\lambda\, \hat m_k / (\sqrt{\hat v_k} + \epsilon)$, where $\hat m_k$ and $\hat v_k$ are bias-corrected moving averages

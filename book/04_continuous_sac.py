@@ -50,9 +50,12 @@
 # soft Bellman backup. The estimate uses *target critics* $Q_{\bar\theta_j}$, slowly moving copies of the two critics
 # (eq. (polyak) below):
 #
-# $$ y = r + \gamma (1 - d) \Big( \min_{j=1,2} Q_{\bar\theta_j}(s', a') - \alpha \log \pi_\phi(\tilde a' \mid s') \Big), \quad \tilde a' \sim \pi_\phi(\cdot \mid s'),\ a' = c + h \odot \tilde a', \tag{soft-q-target} $$
+# $$ \begin{aligned} y &= r + \gamma (1 - d) \Big( \min_{j=1,2} Q_{\bar\theta_j}(s', a')
+# \\ &\qquad - \alpha \log \pi_\phi(\tilde a' \mid s') \Big),
+# \\ \tilde a' &\sim \pi_\phi(\cdot \mid s'),\ a' = c + h \odot \tilde a', \end{aligned} \tag{soft-q-target} $$
 #
-# $$ J_Q(\theta_j) = \mathbb{E}_{(s,a,r,s',d) \sim \mathcal{D}}\Big[\tfrac12 \big(Q_{\theta_j}(s, a) - y\big)^2\Big]. \tag{soft-q-loss} $$
+# $$ \begin{aligned} &J_Q(\theta_j) =
+# \\ &\quad \mathbb{E}_{(s,a,r,s',d) \sim \mathcal{D}}\Big[\tfrac12 \big(Q_{\theta_j}(s, a) - y\big)^2\Big]. \end{aligned} \tag{soft-q-loss} $$
 #
 # Three details are easy to get wrong:
 #
@@ -75,7 +78,9 @@
 # $\varepsilon \sim \mathcal N(0, I)$; the environment's action is $a_\phi(\varepsilon; s) = c + h \odot \tilde a_\phi(\varepsilon; s)$.
 # Multiply the KL by $\alpha$, drop the constant $\alpha \log Z$, and write the twin critics' minimum for $Q$:
 #
-# $$ J_\pi(\phi) = \mathbb{E}_{s \sim \mathcal{D},\, \varepsilon \sim \mathcal{N}(0, I)}\Big[\alpha \log \pi_\phi(\tilde a_\phi(\varepsilon; s) \mid s) - \min_{j} Q_{\theta_j}(s, a_\phi(\varepsilon; s))\Big]. \tag{policy-loss} $$
+# $$ \begin{aligned} &J_\pi(\phi) =
+# \\ &\quad \mathbb{E}_{s \sim \mathcal{D},\, \varepsilon \sim \mathcal{N}(0, I)}\Big[\alpha \log \pi_\phi(\tilde a_\phi(\varepsilon; s) \mid s)
+# \\ &\qquad - \min_{j} Q_{\theta_j}(s, a_\phi(\varepsilon; s))\Big]. \end{aligned} \tag{policy-loss} $$
 #
 # The gradient of $J_\pi$ then flows through the action into the actor.
 #
@@ -99,7 +104,8 @@
 # $\log p(\tilde a) = \log \mathcal N(u) - \log |\det \partial \tilde a / \partial u|$. The Jacobian of $\tanh$ is
 # diagonal with entries $1 - \tanh^2 u_i$, so
 #
-# $$ \log \pi(\tilde a \mid s) = \log \mathcal{N}(u; \mu, \sigma^2) - \sum_i \log\big(1 - \tanh^2 u_i\big). \tag{tanh-log-prob} $$
+# $$ \begin{aligned} &\log \pi(\tilde a \mid s) = \log \mathcal{N}(u; \mu, \sigma^2)
+# \\ &\quad - \sum_i \log\big(1 - \tanh^2 u_i\big). \end{aligned} \tag{tanh-log-prob} $$
 #
 # The rescale has its own Jacobian, $\operatorname{diag}(h)$, so the density of the environment's action is
 #
@@ -178,7 +184,8 @@ assert np.abs(z_scores).max() < 5  # the samples follow it (a 5-sigma bound over
 # $1 - \tanh^2 u = \operatorname{sech}^2 u = 4/(e^u + e^{-u})^2$ and factor out the larger exponential,
 # $e^u + e^{-u} = e^u (1 + e^{-2u})$. With $\operatorname{softplus}(x) = \log(1 + e^x)$,
 #
-# $$ \log(1 - \tanh^2 u) = 2\big(\log 2 - u - \operatorname{softplus}(-2u)\big), \tag{tanh-correction} $$
+# $$ \begin{aligned} &\log(1 - \tanh^2 u) =
+# \\ &\quad 2\big(\log 2 - u - \operatorname{softplus}(-2u)\big), \end{aligned} \tag{tanh-correction} $$
 #
 # which is exact and finite for every $u$. It is the form that Spinning Up's SAC uses, and what `torch.distributions`'
 # `TanhTransform` computes for its log-Jacobian. Stable-Baselines3 writes $\log(1 - \tanh^2 u + 10^{-6})$ instead, and
@@ -210,7 +217,9 @@ source(distributions.log_one_minus_tanh_sq)
 # Its target entropy is $\bar{\mathcal H} = -\dim(A)$, the SAC paper's choice (its Table 1). Each update takes one
 # Adam step on chapter 3's loss in $\log\alpha$, a batch mean, repeated here under the same label:
 #
-# $$ J(\log\alpha) = \mathbb{E}_{s\sim\mathcal{D},\, \tilde a\sim\pi_\phi(\cdot \mid s)}\big[-\log\alpha\,(\log\pi_\phi(\tilde a \mid s) + \bar{\mathcal H})\big]. \tag{log-temperature-loss} $$
+# $$ \begin{aligned} &J(\log\alpha) =
+# \\ &\quad \mathbb{E}_{s\sim\mathcal{D},\, \tilde a\sim\pi_\phi(\cdot \mid s)}\big[-\log\alpha\,(\log\pi_\phi(\tilde a \mid s)
+# \\ &\qquad + \bar{\mathcal H})\big]. \end{aligned} \tag{log-temperature-loss} $$
 #
 # Entropy below the target raises $\alpha$, and entropy above it lowers $\alpha$. Chapter 3 showed that under Adam
 # $\log\alpha$ moves by about the learning rate per update while the gradient keeps its sign. (The paper writes the

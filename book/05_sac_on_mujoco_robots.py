@@ -433,7 +433,8 @@ assert len({round(toy.mean()), round(np.median(toy)), round(trim_mean(toy, 0.25)
 # **Is A better than B?** Take n runs of learner A and m of learner B on one robot. The probability of improvement is
 # the chance that a random run of A beats a random run of B:
 #
-# $$ P(A > B) = \frac{1}{nm} \sum_{i=1}^{n} \sum_{j=1}^{m} \Big( [a_i > b_j] + \tfrac12 [a_i = b_j] \Big). \tag{probability-of-improvement} $$
+# $$ \begin{aligned} P(A > B) &= \frac{1}{nm} \sum_{i=1}^{n} \sum_{j=1}^{m} \Big( [a_i > b_j]
+# \\ &\qquad + \tfrac12 [a_i = b_j] \Big). \end{aligned} \tag{probability-of-improvement} $$
 #
 # Here $[\cdot]$ is 1 when the statement inside holds and 0 otherwise, so a tie counts half. It is 1 when every run
 # of A lies above every run of B, and 1/2 when the two interleave evenly. Could a value like 1 be
@@ -494,7 +495,8 @@ assert np.isclose(mannwhitneyu(*ten_a_side, alternative="greater", method="exact
 # **Intervals over seeds.** A bootstrap interval resamples the n runs with replacement many times, recomputes the
 # IQM of each resample, and keeps the middle 95% of the results:
 #
-# $$ \mathrm{CI}_{95\%} = \big[\,q_{0.025},\ q_{0.975}\,\big] \text{ of } \{\mathrm{IQM}(x^{*b})\}_{b=1}^{B}, \tag{iqm-bootstrap} $$
+# $$ \begin{aligned} &\mathrm{CI}_{95\%} = \big[\,q_{0.025},\ q_{0.975}\,\big]
+# \\ &\quad \text{ of } \{\mathrm{IQM}(x^{*b})\}_{b=1}^{B}, \end{aligned} \tag{iqm-bootstrap} $$
 #
 # where each $x^{*b}$ is n returns drawn from $x$ with replacement. It estimates how far that mean would move if as
 # many runs were drawn again: narrow, and the runs pin the learner down; wide, and they do not.
