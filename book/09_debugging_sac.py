@@ -55,7 +55,9 @@
 # again on a **probe batch** $\mathcal P$ of 256 states from the replay buffer, four samples each. It uses chapter 4's
 # normalised units: the density of the squashed action $\tilde a \in (-1, 1)^{\dim A}$, before it is scaled to the box.
 #
-# $$ \hat{\mathcal H} = -\frac{1}{4|\mathcal P|}\sum_{s \in \mathcal P} \sum_{k=1}^{4} \log \pi(\tilde a_k \mid s), \qquad \tilde a_k = \tanh(u_k),\ u_k = \mu(s) + \sigma(s)\,\varepsilon_k, \tag{measured-entropy} $$
+# $$ \begin{aligned} \hat{\mathcal H} &= -\frac{1}{4|\mathcal P|}\sum_{s \in \mathcal P} \sum_{k=1}^{4} \log \pi(\tilde a_k \mid s), \\
+# \tilde a_k &= \tanh(u_k), \\
+# u_k &= \mu(s) + \sigma(s)\,\varepsilon_k, \end{aligned} \tag{measured-entropy} $$
 #
 # with $\log\pi$ from eq. (tanh-log-prob). The learner's reading averages the window; the measured one is taken at its
 # end. So while the entropy falls, the learner's sits above it with no bug at all. But the window's average of a
@@ -88,7 +90,8 @@
 # probe batch: $\|\nabla_\theta J_Q\|$, $\|\nabla_\phi J_\pi\|$ and $|\partial J / \partial \log\alpha|$. It counts the
 # sampled action coordinates at the box's edge.
 #
-# $$ \text{saturated} = \frac{1}{4|\mathcal P| \dim(A)} \sum_{s, k, i} \mathbb 1\big[|\tanh u_{k,i}| > 0.99\big], \tag{saturated-share} $$
+# $$ \begin{aligned} &\text{saturated} = \\
+# &\quad \frac{1}{4|\mathcal P| \dim(A)} \sum_{s, k, i} \mathbb 1\big[|\tanh u_{k,i}| > 0.99\big], \end{aligned} \tag{saturated-share} $$
 #
 # There, $\tanh$'s slope $1 - \tilde a_i^2$ has fallen below 0.02. It also counts the log-std coordinates that chapter
 # 4's clamp $[-20, 2]$ holds.

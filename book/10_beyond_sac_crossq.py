@@ -105,7 +105,9 @@ for env_id, mean in sac_mean.items():
 # target network would need a forward of its own. CrossQ drops it instead: the target uses the online critics' own
 # $Q(s', a')$, held constant ($\operatorname{sg}$, stop gradient):
 #
-# $$ y = r + \gamma (1 - d) \Big( \min_{j=1,2} \operatorname{sg}\big[Q_{\theta_j}(s', a')\big] - \alpha \log \pi_\phi(\tilde a' \mid s') \Big), \quad \tilde a' \sim \pi_\phi(\cdot \mid s'),\ a' = c + h \odot \tilde a'. \tag{crossq-target} $$
+# $$ \begin{aligned} y &= r + \gamma (1 - d) \Big( \min_{j=1,2} \operatorname{sg}\big[Q_{\theta_j}(s', a')\big] \\
+# &\qquad - \alpha \log \pi_\phi(\tilde a' \mid s') \Big), \\
+# \tilde a' &\sim \pi_\phi(\cdot \mid s'),\quad a' = c + h \odot \tilde a'. \end{aligned} \tag{crossq-target} $$
 #
 # It is eq. (soft-q-target), in chapter 4's units, with $\theta$ in place of $\bar\theta$. The loss is still
 # eq. (soft-q-loss). The stop-gradient holds the values constant, not the statistics. The $(s', a')$ rows still help
@@ -130,7 +132,10 @@ for env_id, mean in sac_mean.items():
 # $z$. In training, a correction of scale $\rho$ and shift $\delta$ moves the batch's normalisation toward the
 # running statistics:
 #
-# $$ \hat x = \frac{x - \mu_B}{\sigma_B}\, \rho + \delta, \quad \rho = \operatorname{clip}\Big(\frac{\sigma_B}{\sigma}, \frac{1}{\rho_{\max}}, \rho_{\max}\Big), \quad \delta = \operatorname{clip}\Big(\frac{\mu_B - \mu}{\sigma}, -\delta_{\max}, \delta_{\max}\Big), \quad z = g \hat x + b, \tag{brn-train} $$
+# $$ \begin{aligned} \hat x &= \frac{x - \mu_B}{\sigma_B}\, \rho + \delta, \\
+# \rho &= \operatorname{clip}\Big(\frac{\sigma_B}{\sigma}, \frac{1}{\rho_{\max}}, \rho_{\max}\Big), \\
+# \delta &= \operatorname{clip}\Big(\frac{\mu_B - \mu}{\sigma}, -\delta_{\max}, \delta_{\max}\Big), \\
+# z &= g \hat x + b, \end{aligned} \tag{brn-train} $$
 #
 # with $\sigma_B = \sqrt{\operatorname{var}_B + \epsilon}$ and $\sigma = \sqrt{\operatorname{var} + \epsilon}$. The code
 # calls $\rho$ and $\delta$ `r` and `d`, $g$ and $b$ `weight` and `bias`, and $z$ `y`. Unclipped, $\hat x$ would be
@@ -143,7 +148,8 @@ for env_id, mean in sac_mean.items():
 #
 # After each training forward the running statistics move toward the batch's, with momentum $m$:
 #
-# $$ \mu \leftarrow \mu + m\,(\mu_B - \mu), \qquad \operatorname{var} \leftarrow \operatorname{var} + m\,(\operatorname{var}_B - \operatorname{var}). \tag{brn-running} $$
+# $$ \begin{aligned} \mu &\leftarrow \mu + m\,(\mu_B - \mu), \\
+# \operatorname{var} &\leftarrow \operatorname{var} + m\,(\operatorname{var}_B - \operatorname{var}). \end{aligned} \tag{brn-running} $$
 #
 # CrossQ's code uses $m = 0.01$, $\rho_{\max} = 3$, $\delta_{\max} = 5$ and $\epsilon = 10^{-3}$. It also warms up:
 # for the first 100,000 training forwards of each layer it sets $\rho = 1$ and $\delta = 0$, which is plain batch
@@ -423,7 +429,9 @@ for label, runs_of_arm in (("256-wide critics", curves["Hopper-v5"]["CrossQ"]), 
 # Layer normalisation (Ba et al. 2016) normalises each row over its own $n$ features, with a learned scale $g$ and
 # shift $b$ per feature:
 #
-# $$ \operatorname{LN}(h) = g \odot \frac{h - \bar h}{\sqrt{s^2 + \epsilon}} + b, \quad \bar h = \frac{1}{n}\sum_{i=1}^n h_i, \quad s^2 = \frac{1}{n}\sum_{i=1}^n (h_i - \bar h)^2. \tag{layer-norm} $$
+# $$ \begin{aligned} \operatorname{LN}(h) &= g \odot \frac{h - \bar h}{\sqrt{s^2 + \epsilon}} + b, \\
+# \bar h &= \frac{1}{n}\sum_{i=1}^n h_i, \\
+# s^2 &= \frac{1}{n}\sum_{i=1}^n (h_i - \bar h)^2. \end{aligned} \tag{layer-norm} $$
 #
 # It also bounds what a critic can say. The normalised entries have mean 0 and mean square
 # $s^2/(s^2 + \epsilon) \le 1$, so the normalised vector has length at most $\sqrt n$. A ReLU does not lengthen a
@@ -431,7 +439,8 @@ for label, runs_of_arm in (("256-wide critics", curves["Hopper-v5"]["CrossQ"]), 
 # $\lVert \operatorname{relu}(z) \rVert \le \lVert g \rVert_\infty \sqrt n + \lVert b \rVert$, whatever the input.
 # The critic's output $w^\top \operatorname{relu}(z) + w_0$ is then bounded too:
 #
-# $$ |Q(s, a)| \le \lVert w \rVert \big( \lVert g \rVert_\infty \sqrt n + \lVert b \rVert \big) + |w_0|. \tag{layer-norm-bound} $$
+# $$ \begin{aligned} |Q(s, a)| &\le \lVert w \rVert \big( \lVert g \rVert_\infty \sqrt n + \lVert b \rVert \big) \\
+# &\quad + |w_0|. \end{aligned} \tag{layer-norm-bound} $$
 #
 # A plain critic has no such bound: far from its data a ReLU network grows linearly with its input. What the bound
 # does at $G = 4$: however an overfit critic bends, its values stay under a ceiling set by its last layer. What it

@@ -120,8 +120,9 @@ plt.show()
 # and $\pi/3$ on each finger. Let $v_i = \dot q_i\,[\,|\dot q_i| \ge 0.5\,]$ keep only the fast joint speeds, where
 # $[\cdot]$ is 1 when its condition holds and 0 otherwise. Then each control period pays
 #
-# $$ r = -5\,|e| \;-\; \lVert q - q_{\text{reset}} \rVert \;-\; \lVert v \rVert
-#       \;+\; 10\,[\,|e| < 0.25\,] \;+\; 50\,[\,|e| < 0.1\,]. \tag{claw-reward} $$
+# $$ \begin{aligned} r &= -5\,|e| \;-\; \lVert q - q_{\text{reset}} \rVert \;-\; \lVert v \rVert \\
+#   &\quad + 10\,[\,|e| < 0.25\,] \\
+#   &\quad + 50\,[\,|e| < 0.1\,]. \end{aligned} \tag{claw-reward} $$
 #
 # The first term pulls the valve round. The second keeps the hand near its pose, and the third penalises only the
 # joint speeds above 0.5 rad/s. The two bonuses pay for being close and for being there. An episode **succeeds** if
@@ -231,22 +232,27 @@ assert np.array_equal(strip[1][3:6], strip[0][6:9]) and np.array_equal(strip[2][
 # moved sideways still has the same angle, so the value must not change. Pad the image by $p$ pixels, repeating its
 # edge, and crop it back at a random offset $(d_y, d_x)$, row first:
 #
-# $$ \operatorname{aug}(o)[c, y, x] = o\big[c,\; \operatorname{clip}(y + d_y - p),\;
-#    \operatorname{clip}(x + d_x - p)\big], \qquad d_y, d_x \sim \mathcal U\{0, \dots, 2p\}. \tag{random-shift} $$
+# $$ \begin{aligned} &\operatorname{aug}(o)[c, y, x] = \\
+#    &\quad o\big[c,\; \operatorname{clip}(y + d_y - p), \\
+#    &\qquad \operatorname{clip}(x + d_x - p)\big], \\
+#    &d_y, d_x \sim \mathcal U\{0, \dots, 2p\}. \end{aligned} \tag{random-shift} $$
 #
 # Clip keeps an index inside the image, and $(p, p)$ is no shift. The observation and the next one get independent
 # shifts, so the target too sees a moved image. Write $z = f_\xi(\operatorname{aug}(o))$ and
 # $z' = \operatorname{sg} f_\xi(\operatorname{aug}(o'))$ for the features, joint angles appended. With $\phi$ the
 # actor's parameters, as in chapter 4, SAC's losses read:
 #
-# $$ J_Q(\theta, \xi) = \mathbb{E}_{(o,a,r,o',d) \sim \mathcal D}\Big[\sum_j \tfrac12 \big(Q_{\theta_j}(z, a) -
-#    \operatorname{sg}(y)\big)^2\Big], \quad
-#    y = r + \gamma (1 - d)\big(\min_j Q_{\bar\theta_j}(z', a') - \alpha \log \pi_\phi(\tilde a' \mid z')\big),
+# $$ \begin{aligned} &J_Q(\theta, \xi) = \\
+#    &\quad \mathbb{E}_{(o,a,r,o',d) \sim \mathcal D}\Big[\sum_j \tfrac12 \big(Q_{\theta_j}(z, a) \\
+#    &\qquad\quad - \operatorname{sg}(y)\big)^2\Big], \\
+#    &y = r + \gamma (1 - d)\big(\min_j Q_{\bar\theta_j}(z', a') \\
+#    &\qquad - \alpha \log \pi_\phi(\tilde a' \mid z')\big), \end{aligned}
 #    \tag{pixel-critic} $$
 #
-# $$ J_\pi(\phi) = \mathbb{E}_{o \sim \mathcal D,\, \varepsilon \sim \mathcal N(0, I)}\Big[\alpha \log
-#    \pi_\phi(\tilde a \mid \operatorname{sg} z) - \min_j Q_{\theta_j}(\operatorname{sg} z, a)\Big],
-#    \quad \tilde a = \tilde a_\phi(\varepsilon; \operatorname{sg} z),\ a = c + h \odot \tilde a. \tag{pixel-actor} $$
+# $$ \begin{aligned} &J_\pi(\phi) = \\
+#    &\quad \mathbb{E}_{o \sim \mathcal D,\, \varepsilon \sim \mathcal N(0, I)}\Big[\alpha \log \pi_\phi(\tilde a \mid \operatorname{sg} z) \\
+#    &\qquad\quad - \min_j Q_{\theta_j}(\operatorname{sg} z, a)\Big], \\
+#    &\tilde a = \tilde a_\phi(\varepsilon; \operatorname{sg} z),\quad a = c + h \odot \tilde a. \end{aligned} \tag{pixel-actor} $$
 #
 # Here $d$ is `terminated`, always 0 on the claw (truncation bootstraps); $\tilde a' \sim \pi_\phi(\cdot \mid z')$
 # and $a' = c + h \odot \tilde a'$; $\bar\theta_j$ are the target critics. As in chapter 4, $\tilde a_\phi$ is the
