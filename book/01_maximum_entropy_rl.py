@@ -28,7 +28,7 @@
 # $$
 # \begin{aligned}
 # J(\pi) &= \sum_t \mathbb{E}_{(s_t, a_t) \sim \rho_\pi}\big[\, r(s_t, a_t)
-# \\ &\qquad + \alpha\, \mathcal{H}(\pi(\cdot \mid s_t)) \,\big],
+# \\ &\qquad {}+ \alpha\, \mathcal{H}(\pi(\cdot \mid s_t)) \,\big],
 # \\ \mathcal{H}(p) &= -\sum_a p(a) \log p(a).
 # \end{aligned} \tag{maxent-objective}
 # $$
@@ -214,7 +214,7 @@ assert min(mass_near[0.05]) >= 0.25 and sum(mass_near[0.05]) >= 0.95
 # standard deviations $\sigma_i$ in $d$ dimensions has a closed form that does not depend on the mean:
 #
 # $$ \begin{aligned} \mathcal{H}(\mathcal{N}(\mu, \mathrm{diag}\,\sigma^2)) &= \sum_{i=1}^d \log \sigma_i
-# \\ &\quad + \tfrac{d}{2} \log (2 \pi e). \end{aligned} \tag{gaussian-entropy} $$
+# \\ &\quad {}+ \tfrac{d}{2} \log (2 \pi e). \end{aligned} \tag{gaussian-entropy} $$
 #
 # Unlike a discrete entropy it can be negative (in one dimension, for $\sigma < 1/\sqrt{2\pi e} \approx 0.24$).
 # To *optimise* $\mathbb{E}_{a \sim \mathcal{N}(\mu, \sigma^2)}[r(a)]$ by gradient ascent we write the sample

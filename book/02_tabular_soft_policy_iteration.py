@@ -29,10 +29,10 @@
 # action value, and the soft Bellman operator backs that value up one step:
 #
 # $$ \begin{aligned} V^\pi(s) &= \mathbb{E}_{a \sim \pi(\cdot|s)}\big[\,Q(s, a)
-# \\ &\qquad - \alpha \log \pi(a \mid s)\,\big], \end{aligned} \tag{soft-state-value} $$
+# \\ &\qquad {}- \alpha \log \pi(a \mid s)\,\big], \end{aligned} \tag{soft-state-value} $$
 #
 # $$ \begin{aligned} &(\mathcal{T}^\pi Q)(s, a) = r(s, a)
-# \\ &\quad + \gamma\, \mathbb{E}_{s' \sim P(\cdot|s,a)}\big[V^\pi(s')\big]. \end{aligned} \tag{soft-bellman} $$
+# \\ &\quad {}+ \gamma\, \mathbb{E}_{s' \sim P(\cdot|s,a)}\big[V^\pi(s')\big]. \end{aligned} \tag{soft-bellman} $$
 #
 # **Soft policy evaluation** finds $Q^\pi$, the fixed point of $\mathcal{T}^\pi$. **Soft policy improvement**
 # replaces $\pi$ by the Boltzmann policy of its soft Q-function, which is chapter 1's one-step solution

@@ -38,16 +38,16 @@
 # Attach a multiplier $\alpha_t \ge 0$ to each step's constraint and collect them in one Lagrangian:
 #
 # $$ \begin{aligned} &L(\pi, \alpha) = \mathbb{E}_{\rho_\pi}\Big[\sum_{t=0}^T r(s_t, a_t)\Big]
-# \\ &\quad + \sum_{t=0}^T \alpha_t \Big(\mathbb{E}_{\rho_\pi}\big[-\log\pi_t(a_t \mid s_t)\big]
-# \\ &\qquad - \bar{\mathcal H}\Big). \end{aligned} \tag{lagrangian} $$
+# \\ &\quad {}+ \sum_{t=0}^T \alpha_t \Big(\mathbb{E}_{\rho_\pi}\big[-\log\pi_t(a_t \mid s_t)\big]
+# \\ &\qquad {}- \bar{\mathcal H}\Big). \end{aligned} \tag{lagrangian} $$
 #
 # *For fixed $\alpha$ the maximisation over $\pi$ is soft RL* with temperature $\alpha_t$ at step $t$: the objective is
 # $\mathbb{E}[\sum_t r_t - \alpha_t \log \pi_t]$ minus the constant $\bar{\mathcal H}\sum_t \alpha_t$, a finite-horizon version of chapter 2's
 # maximum-entropy objective, and backward soft dynamic programming maximises it from every state at once. With $Q_T = r$,
 #
 # $$ \begin{aligned} &Q_t(s_t, a_t) = r(s_t, a_t)
-# \\ &\quad + \mathbb{E}_{s_{t+1}}\Big[\mathbb{E}_{a_{t+1} \sim \pi_{t+1}}\big[Q_{t+1}(s_{t+1}, a_{t+1})
-# \\ &\qquad - \alpha_{t+1} \log \pi_{t+1}(a_{t+1} \mid s_{t+1})\big]\Big],
+# \\ &\quad {}+ \mathbb{E}_{s_{t+1}}\Big[\mathbb{E}_{a_{t+1} \sim \pi_{t+1}}\big[Q_{t+1}(s_{t+1}, a_{t+1})
+# \\ &\qquad {}- \alpha_{t+1} \log \pi_{t+1}(a_{t+1} \mid s_{t+1})\big]\Big],
 # \\ &\pi_t(\cdot \mid s) \propto e^{Q_t(s, \cdot)/\alpha_t}. \end{aligned} \tag{soft-q-recursion} $$
 #
 # That the state distribution $\rho_t$ depends on the earlier policies does not matter here: dynamic programming
@@ -55,8 +55,8 @@
 #
 # $$ \begin{aligned} g(\alpha) &= \max_\pi L(\pi, \alpha)
 # \\ &= \mathbb{E}_{\pi_\alpha}\Big[\sum_{t=0}^T \big(r(s_t, a_t)
-# \\ &\qquad - \alpha_t \log \pi_{\alpha,t}(a_t \mid s_t)\big)\Big]
-# \\ &\quad - \bar{\mathcal H} \sum_{t=0}^T \alpha_t, \end{aligned} \tag{dual-function} $$
+# \\ &\qquad {}- \alpha_t \log \pi_{\alpha,t}(a_t \mid s_t)\big)\Big]
+# \\ &\quad {}- \bar{\mathcal H} \sum_{t=0}^T \alpha_t, \end{aligned} \tag{dual-function} $$
 #
 # where $\pi_\alpha$ is the soft-DP policy. *Weak duality:* a feasible $\pi$ makes every bracket in (lagrangian)
 # non-negative, so $\mathbb{E}_\pi[\sum_t r_t] \le L(\pi, \alpha) \le g(\alpha)$ for every $\alpha \ge 0$. *Strong duality*
@@ -112,7 +112,7 @@
 # per update (*truncated dual gradient descent*) on
 #
 # $$ \begin{aligned} J(\alpha) &= \mathbb{E}_{s \sim \mathcal{D},\, a \sim \pi(\cdot|s)}\big[-\alpha \log \pi(a \mid s)
-# \\ &\qquad - \alpha \bar{\mathcal{H}}\big], \end{aligned} \tag{temperature-loss} $$
+# \\ &\qquad {}- \alpha \bar{\mathcal{H}}\big], \end{aligned} \tag{temperature-loss} $$
 #
 # $$ \begin{gathered} \frac{\partial J}{\partial \alpha} = \mathcal{H}(\pi) - \bar{\mathcal{H}}:
 # \\ \alpha \leftarrow \max\big(0, \alpha - \lambda (\mathcal{H}(\pi) - \bar{\mathcal{H}})\big)
@@ -123,7 +123,7 @@
 #
 # $$ \begin{aligned} &J(\log\alpha) =
 # \\ &\quad \mathbb{E}_{s \sim \mathcal{D},\, a \sim \pi}\big[-\log\alpha\,(\log\pi(a \mid s)
-# \\ &\qquad + \bar{\mathcal H})\big], \end{aligned} \tag{log-temperature-loss} $$
+# \\ &\qquad {}+ \bar{\mathcal H})\big], \end{aligned} \tag{log-temperature-loss} $$
 #
 # whose gradient in $\log\alpha$ is the same $\mathcal H - \bar{\mathcal H}$: same fixed point, no projection needed (softlearning, SB3 and
 # softac use this form; CleanRL differentiates $J(e^{\log\alpha})$ instead, whose gradient $\alpha(\mathcal H - \bar{\mathcal H})$ has the same

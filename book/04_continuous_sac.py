@@ -51,7 +51,7 @@
 # (eq. (polyak) below):
 #
 # $$ \begin{aligned} y &= r + \gamma (1 - d) \Big( \min_{j=1,2} Q_{\bar\theta_j}(s', a')
-# \\ &\qquad - \alpha \log \pi_\phi(\tilde a' \mid s') \Big),
+# \\ &\qquad {}- \alpha \log \pi_\phi(\tilde a' \mid s') \Big),
 # \\ \tilde a' &\sim \pi_\phi(\cdot \mid s'),\ a' = c + h \odot \tilde a', \end{aligned} \tag{soft-q-target} $$
 #
 # $$ \begin{aligned} &J_Q(\theta_j) =
@@ -80,7 +80,7 @@
 #
 # $$ \begin{aligned} &J_\pi(\phi) =
 # \\ &\quad \mathbb{E}_{s \sim \mathcal{D},\, \varepsilon \sim \mathcal{N}(0, I)}\Big[\alpha \log \pi_\phi(\tilde a_\phi(\varepsilon; s) \mid s)
-# \\ &\qquad - \min_{j} Q_{\theta_j}(s, a_\phi(\varepsilon; s))\Big]. \end{aligned} \tag{policy-loss} $$
+# \\ &\qquad {}- \min_{j} Q_{\theta_j}(s, a_\phi(\varepsilon; s))\Big]. \end{aligned} \tag{policy-loss} $$
 #
 # The gradient of $J_\pi$ then flows through the action into the actor.
 #
@@ -105,7 +105,7 @@
 # diagonal with entries $1 - \tanh^2 u_i$, so
 #
 # $$ \begin{aligned} &\log \pi(\tilde a \mid s) = \log \mathcal{N}(u; \mu, \sigma^2)
-# \\ &\quad - \sum_i \log\big(1 - \tanh^2 u_i\big). \end{aligned} \tag{tanh-log-prob} $$
+# \\ &\quad {}- \sum_i \log\big(1 - \tanh^2 u_i\big). \end{aligned} \tag{tanh-log-prob} $$
 #
 # The rescale has its own Jacobian, $\operatorname{diag}(h)$, so the density of the environment's action is
 #
@@ -219,7 +219,7 @@ source(distributions.log_one_minus_tanh_sq)
 #
 # $$ \begin{aligned} &J(\log\alpha) =
 # \\ &\quad \mathbb{E}_{s\sim\mathcal{D},\, \tilde a\sim\pi_\phi(\cdot \mid s)}\big[-\log\alpha\,(\log\pi_\phi(\tilde a \mid s)
-# \\ &\qquad + \bar{\mathcal H})\big]. \end{aligned} \tag{log-temperature-loss} $$
+# \\ &\qquad {}+ \bar{\mathcal H})\big]. \end{aligned} \tag{log-temperature-loss} $$
 #
 # Entropy below the target raises $\alpha$, and entropy above it lowers $\alpha$. Chapter 3 showed that under Adam
 # $\log\alpha$ moves by about the learning rate per update while the gradient keeps its sign. (The paper writes the

@@ -434,7 +434,7 @@ assert len({round(toy.mean()), round(np.median(toy)), round(trim_mean(toy, 0.25)
 # the chance that a random run of A beats a random run of B:
 #
 # $$ \begin{aligned} P(A > B) &= \frac{1}{nm} \sum_{i=1}^{n} \sum_{j=1}^{m} \Big( [a_i > b_j]
-# \\ &\qquad + \tfrac12 [a_i = b_j] \Big). \end{aligned} \tag{probability-of-improvement} $$
+# \\ &\qquad {}+ \tfrac12 [a_i = b_j] \Big). \end{aligned} \tag{probability-of-improvement} $$
 #
 # Here $[\cdot]$ is 1 when the statement inside holds and 0 otherwise, so a tie counts half. It is 1 when every run
 # of A lies above every run of B, and 1/2 when the two interleave evenly. Could a value like 1 be

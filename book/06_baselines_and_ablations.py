@@ -114,7 +114,7 @@ assert [agent_class(tiny[name]) for name in OFF_POLICY] == [SAC, DDPG, TD3, SACv
 # $$ y = r + \gamma (1 - d)\, Q_{\bar\theta}\big(s', \mu_{\bar\phi}(s')\big), \tag{ddpg-target} $$
 #
 # $$ \begin{aligned} L(\theta) &= \mathbb E_{\mathcal D}\big[(Q_\theta(s, a) - y)^2\big] \\
-# &\quad + \tfrac{\kappa}{2}\lVert\theta\rVert^2, \\
+# &\quad {}+ \tfrac{\kappa}{2}\lVert\theta\rVert^2, \\
 # \kappa &= 10^{-2}. \end{aligned} \tag{ddpg-critic-loss} $$
 #
 # The weight decay is Adam's (see the Reproducibility notes). The actor climbs the critic along the deterministic
@@ -245,7 +245,7 @@ plt.show()
 # of the target action, not to one point that a deterministic actor could exploit:
 #
 # $$ \begin{aligned} a' &= \operatorname{clip}\big(\mu_{\bar\phi}(s') \\
-# &\quad + \operatorname{clip}(\tilde\sigma\varepsilon, -c_{\text{clip}}, c_{\text{clip}}), -1, 1\big), \\
+# &\quad {}+ \operatorname{clip}(\tilde\sigma\varepsilon, -c_{\text{clip}}, c_{\text{clip}}), -1, 1\big), \\
 # \varepsilon &\sim \mathcal N(0, I). \end{aligned} \tag{td3-smoothing} $$
 #
 # Here $\tilde\sigma = 0.2$ and $c_{\text{clip}} = 0.5$ are in normalised units, as in the authors' code. The outer
@@ -407,7 +407,7 @@ plt.show()
 # soft value, estimated with one fresh action of the current policy per state and the *online* critics:
 #
 # $$ \begin{aligned} \hat V(s) &= \min_{j=1,2} Q_{\theta_j}(s, a) \\
-# &\quad - \alpha \log\pi_\phi(a \mid s), \\
+# &\quad {}- \alpha \log\pi_\phi(a \mid s), \\
 # a &\sim \pi_\phi(\cdot \mid s), \end{aligned} \tag{v1-value-target} $$
 #
 # $$ J_V(\psi) = \mathbb E_{s \sim \mathcal D}\Big[\tfrac12\big(V_\psi(s) - \hat V(s)\big)^2\Big]. \tag{v1-value-loss} $$
@@ -417,7 +417,7 @@ plt.show()
 # $$ \hat Q(s, a) = r + \gamma (1 - d)\, V_{\bar\psi}(s'), \tag{v1-q-target} $$
 #
 # $$ \begin{aligned} J_Q(\theta) &= \sum_{j=1,2} \mathbb E_{\mathcal D}\Big[\tfrac12\big(Q_{\theta_j}(s, a) \\
-# &\quad - \hat Q(s, a)\big)^2\Big]. \end{aligned} \tag{v1-q-loss} $$
+# &\quad {}- \hat Q(s, a)\big)^2\Big]. \end{aligned} \tag{v1-q-loss} $$
 #
 # The actor's loss is chapter 4's eq. (policy-loss). The temperature is fixed: the paper scales rewards by 5 at
 # $\alpha = 1$, which has the same optimal policy as the unscaled reward at $\alpha = 1/5$, so softac's SAC v1 uses
@@ -851,7 +851,7 @@ plt.show()
 # termination. Unrolled one step at a time (the steps are in the Reproducibility notes), it is
 #
 # $$ \begin{aligned} & Q^\pi(s_t, a_t) = \mathbb E\Big[r_t + \sum_{k \ge 1} \gamma^k \big(r_{t+k} \\
-# &\quad - \alpha \log\pi(a_{t+k} \mid s_{t+k})\big)\Big], \end{aligned} \tag{soft-mc-return} $$
+# &\quad {}- \alpha \log\pi(a_{t+k} \mid s_{t+k})\big)\Big], \end{aligned} \tag{soft-mc-return} $$
 #
 # with $\log\pi$ in chapter 4's normalised units and $\alpha$ the temperature at the time of the measurement. One
 # episode's sum inside the expectation is the soft Monte-Carlo return $G^{\mathrm{soft}}_t$; its plain part $G_t =
@@ -973,13 +973,13 @@ plt.show()
 # $d\tilde a / dx = 2$, so
 #
 # $$ \begin{aligned} & \log\pi(\tilde a \mid s) = \sum_i \Big[(p_i - 1)\log x_i \\
-# &\quad + (q_i - 1)\log(1 - x_i) \\
-# &\quad - \log B(p_i, q_i) - \log 2\Big], \end{aligned} \tag{beta-log-prob} $$
+# &\quad {}+ (q_i - 1)\log(1 - x_i) \\
+# &\quad {}- \log B(p_i, q_i) - \log 2\Big], \end{aligned} \tag{beta-log-prob} $$
 #
 # $$ \begin{aligned} & \mathcal H[\tilde a] = \sum_i \Big[\log B(p_i, q_i) \\
-# &\quad - (p_i - 1)\psi(p_i) - (q_i - 1)\psi(q_i) \\
-# &\quad + (p_i + q_i - 2)\psi(p_i + q_i) \\
-# &\quad + \log 2\Big], \end{aligned} \tag{beta-entropy} $$
+# &\quad {}- (p_i - 1)\psi(p_i) - (q_i - 1)\psi(q_i) \\
+# &\quad {}+ (p_i + q_i - 2)\psi(p_i + q_i) \\
+# &\quad {}+ \log 2\Big], \end{aligned} \tag{beta-entropy} $$
 #
 # with $B$ the Beta function and $\psi$ the digamma function (the Reproducibility notes check both against SciPy).
 # Sampling is reparameterised (torch's `Beta.rsample`; see the Reproducibility notes), so the actor's gradient flows

@@ -153,7 +153,7 @@ assert abs(robot_com[1]) < 1e-9 and all(math.isclose(edge, 0.03) for edge in fee
 # **The reward.** The paper's eq. (9), with the readings of the table of gaps below:
 #
 # $$ \begin{aligned} r_t &= v_x - 3\,p_y^2 - 50\,p_z^2 + 25\,\frac{T_s}{T_f} \\
-# &\quad - 0.02 \sum_{i=1}^{6} \tau_{i,t-1}^2. \end{aligned} \tag{biped-reward} $$
+# &\quad {}- 0.02 \sum_{i=1}^{6} \tau_{i,t-1}^2. \end{aligned} \tag{biped-reward} $$
 #
 # * $v_x = (x_t - x_{t-1}) / T_s$ pays forward progress. Summed over an episode it telescopes to $(x_T - x_0)/T_s$,
 #   so every metre walked is worth $1/T_s = 40$, however it is walked. (An instantaneous velocity could instead be

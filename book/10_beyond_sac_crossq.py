@@ -106,7 +106,7 @@ for env_id, mean in sac_mean.items():
 # $Q(s', a')$, held constant ($\operatorname{sg}$, stop gradient):
 #
 # $$ \begin{aligned} y &= r + \gamma (1 - d) \Big( \min_{j=1,2} \operatorname{sg}\big[Q_{\theta_j}(s', a')\big] \\
-# &\qquad - \alpha \log \pi_\phi(\tilde a' \mid s') \Big), \\
+# &\qquad {}- \alpha \log \pi_\phi(\tilde a' \mid s') \Big), \\
 # \tilde a' &\sim \pi_\phi(\cdot \mid s'),\quad a' = c + h \odot \tilde a'. \end{aligned} \tag{crossq-target} $$
 #
 # It is eq. (soft-q-target), in chapter 4's units, with $\theta$ in place of $\bar\theta$. The loss is still
@@ -149,7 +149,7 @@ for env_id, mean in sac_mean.items():
 # After each training forward the running statistics move toward the batch's, with momentum $m$:
 #
 # $$ \begin{aligned} \mu &\leftarrow \mu + m\,(\mu_B - \mu), \\
-# \operatorname{var} &\leftarrow \operatorname{var} + m\,(\operatorname{var}_B - \operatorname{var}). \end{aligned} \tag{brn-running} $$
+# \operatorname{var} &\leftarrow {\operatorname{var}} + m\,(\operatorname{var}_B - \operatorname{var}). \end{aligned} \tag{brn-running} $$
 #
 # CrossQ's code uses $m = 0.01$, $\rho_{\max} = 3$, $\delta_{\max} = 5$ and $\epsilon = 10^{-3}$. It also warms up:
 # for the first 100,000 training forwards of each layer it sets $\rho = 1$ and $\delta = 0$, which is plain batch
@@ -440,7 +440,7 @@ for label, runs_of_arm in (("256-wide critics", curves["Hopper-v5"]["CrossQ"]), 
 # The critic's output $w^\top \operatorname{relu}(z) + w_0$ is then bounded too:
 #
 # $$ \begin{aligned} |Q(s, a)| &\le \lVert w \rVert \big( \lVert g \rVert_\infty \sqrt n + \lVert b \rVert \big) \\
-# &\quad + |w_0|. \end{aligned} \tag{layer-norm-bound} $$
+# &\quad {}+ |w_0|. \end{aligned} \tag{layer-norm-bound} $$
 #
 # A plain critic has no such bound: far from its data a ReLU network grows linearly with its input. What the bound
 # does at $G = 4$: however an overfit critic bends, its values stay under a ceiling set by its last layer. What it
@@ -658,7 +658,7 @@ assert 55 < products[2048] / products[256] < 65  # "about 60 times the products"
 # ## Exercises
 #
 # In `exercises/ch10_beyond_sac.py`, $\rho$ and $\delta$ are `r` and `d`, as in the code, and $g$, $b$ and $z$ are
-# `gamma`, `beta` and `y`. In `crossq_target`, `gamma` is the discount $\gamma$. The four exercises:
+# `scale`, `shift` and `y`. In `crossq_target`, `gamma` is the discount $\gamma$. The four exercises:
 #
 # 1. `batch_renorm_eval`: eq. (brn-eval), with the running statistics;
 # 2. `batch_renorm_train`: eq. (brn-train), with the biased batch variance (dividing by $B$), graded on its value and

@@ -121,8 +121,8 @@ plt.show()
 # $[\cdot]$ is 1 when its condition holds and 0 otherwise. Then each control period pays
 #
 # $$ \begin{aligned} r &= -5\,|e| \;-\; \lVert q - q_{\text{reset}} \rVert \;-\; \lVert v \rVert \\
-#   &\quad + 10\,[\,|e| < 0.25\,] \\
-#   &\quad + 50\,[\,|e| < 0.1\,]. \end{aligned} \tag{claw-reward} $$
+#   &\quad {}+ 10\,[\,|e| < 0.25\,] \\
+#   &\quad {}+ 50\,[\,|e| < 0.1\,]. \end{aligned} \tag{claw-reward} $$
 #
 # The first term pulls the valve round. The second keeps the hand near its pose, and the third penalises only the
 # joint speeds above 0.5 rad/s. The two bonuses pay for being close and for being there. An episode **succeeds** if
@@ -246,7 +246,7 @@ assert np.array_equal(strip[1][3:6], strip[0][6:9]) and np.array_equal(strip[2][
 #    &\quad \mathbb{E}_{(o,a,r,o',d) \sim \mathcal D}\Big[\sum_j \tfrac12 \big(Q_{\theta_j}(z, a) \\
 #    &\qquad\quad - \operatorname{sg}(y)\big)^2\Big], \\
 #    &y = r + \gamma (1 - d)\big(\min_j Q_{\bar\theta_j}(z', a') \\
-#    &\qquad - \alpha \log \pi_\phi(\tilde a' \mid z')\big), \end{aligned}
+#    &\qquad {}- \alpha \log \pi_\phi(\tilde a' \mid z')\big), \end{aligned}
 #    \tag{pixel-critic} $$
 #
 # $$ \begin{aligned} &J_\pi(\phi) = \\

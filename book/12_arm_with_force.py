@@ -343,7 +343,7 @@ assert touching.sum() == 5 and np.allclose(face[touching, 0] - tx, 9, atol=0.3) 
 # task space turned into joint torques by the Jacobian's transpose:
 #
 # $$ \begin{aligned} \tau &= J_p^\top\big(K\,(x^* - x) - D\,\dot x\big) \\
-# &\quad + J_r^\top\big(K_r\, e_R - D_r\, \omega\big). \end{aligned} \tag{impedance} $$
+# &\quad {}+ J_r^\top\big(K_r\, e_R - D_r\, \omega\big). \end{aligned} \tag{impedance} $$
 #
 # Here $x$ is the tip's position and $x^*$ its goal. $J_p$ and $J_r$ are the tip's position and rotation Jacobians:
 # $\dot x = J_p\,\dot q$, and the peg's angular velocity is $\omega = J_r\,\dot q$. $e_R$ is the rotation that would
@@ -507,8 +507,8 @@ if only_feeling:  # the figure's start: blind rests on the rim, feeling seats th
 # the hole's,
 #
 # $$ \begin{aligned} \text{alignment} &= 1 - \tanh\Big(\frac{d}{1\ \text{cm}} \\
-# &\qquad + \frac{|\psi|}{0.2\ \text{rad}} \\
-# &\qquad + \frac{\theta}{0.2\ \text{rad}}\Big). \end{aligned} \tag{alignment} $$
+# &\qquad {}+ \frac{|\psi|}{0.2\ \text{rad}} \\
+# &\qquad {}+ \frac{\theta}{0.2\ \text{rad}}\Big). \end{aligned} \tag{alignment} $$
 #
 # *Depth* measures progress down the hole's axis, from 0 at the nominal start height $h_0 = 6$ cm to 1 when seated:
 # $\text{clip}\big((h_0 - z)/(h_0 + 25\ \text{mm}), 0, 1\big)$, with $z$ the tip's height above the mouth. At the

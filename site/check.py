@@ -8,8 +8,9 @@ width, and reports, per page:
 * math: MathJax finished, every math element was typeset, no MathJax error box, no raw `$$` or `\\tag{` left in the
   text a reader sees (code blocks excepted);
 * fit, at a laptop's width (1366 px) and a phone's (390 px): no display equation, inline formula, code or output
-  line is cut off at either edge of its column or of the screen; what is wider than its column scrolls, from its
-  start, with a scrollbar the reader can see;
+  line is cut off at either edge of its column or of the screen; a code or output line wider than its column
+  scrolls, from its start, with a scrollbar the reader can see; a display equation fits its column whole (after
+  the site's own rule, softac.js, has set a slightly wide one smaller), since one that scrolls is read in parts;
 * code: every code cell has a copy button, and no icon is left unrendered;
 * images: every image has loaded with a non-zero natural size;
 * links: every internal link leads to a page that exists, and its #fragment to an element on that page;
@@ -293,6 +294,10 @@ PAGE_FACTS = r"""
 FIT_FACTS = r"""
 (async () => {
   await new Promise(done => setTimeout(() => requestAnimationFrame(() => requestAnimationFrame(done)), 300));
+  if (window.softacFit) {  // the site's own fitting (softac.js), as its resize handler runs it
+    window.softacFit();
+    await new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)));
+  }
   const article = document.querySelector('article') || document.body;
   const screen = document.documentElement.clientWidth;
   const clipper = el => {
@@ -351,6 +356,11 @@ FIT_FACTS = r"""
   for (const m of article.querySelectorAll('mjx-container[display="true"]')) {
     const [lo, hi] = extent(m.querySelectorAll('mjx-c'));
     if (lo < hi) judge(m, lo, hi, 'display', tex(m));
+    // A display is read whole: one that scrolls, even with its scrollbar, shows a part at a time (break it into lines)
+    const box = m.closest('div.math');
+    if (box && /auto|scroll/.test(getComputedStyle(box).overflowX) && box.scrollWidth > box.clientWidth + 1)
+      problems.push(`display ${where(m)} scrolls, ${box.scrollWidth - box.clientWidth} px wider than its ` +
+                    `${box.clientWidth} px column: ${JSON.stringify(tex(m).slice(0, 60))}`);
   }
   for (const m of article.querySelectorAll('mjx-container:not([display="true"])')) {
     const [lo, hi] = extent(m.querySelectorAll('mjx-c'));

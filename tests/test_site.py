@@ -220,6 +220,7 @@ def test_pages_carry_only_the_icons_they_use_and_no_embedded_images(quick_site):
 
 BROKEN_PAGE = r"""<!DOCTYPE html><html><head><title>broken</title>
 <script>MathJax = {tex: {inlineMath: [['\\(', '\\)']], displayMath: [['\\[', '\\]']]}};</script><script src="mathjax/tex-chtml.js"></script>
+<script src="softac.js"></script>
 </head><body>
 <div class="bd-sidebar-primary"><nav><a href="index.html">Home</a></nav></div>
 <article><h1>Broken</h1>
@@ -234,7 +235,10 @@ BROKEN_PAGE = r"""<!DOCTYPE html><html><head><title>broken</title>
 <div class="math" id="eq-hidden" style="width: 200px; overflow: hidden">
 \[ c_1 + c_2 + c_3 + c_4 + c_5 + c_6 + c_7 + c_8 + c_9 + c_{10} \tag{hidden} \]</div>
 <div class="math" id="eq-phone" style="overflow: hidden">
-\[ d_1 + d_2 + d_3 + d_4 + d_5 + d_6 + d_7 + d_8 + d_9 + d_{10} + d_{11} + d_{12} + d_{13} + d_{14} + d_{15} \]</div>
+\[ d_1 + d_2 + d_3 + d_4 + d_5 + d_6 + d_7 + d_8 + d_9 + d_{10} + d_{11} + d_{12} + d_{13} + d_{14} + d_{15} + d_{16}
+    + d_{17} + d_{18} + d_{19} + d_{20} \]</div>
+<div class="math" id="eq-shrinks" style="width: 174px; overflow-x: auto; overflow-y: hidden"><!-- its display is 183 px at 16 px: 1.05 times its box -->
+\[ e_1 + e_2 + e_3 + e_4 + e_5 + e_6 \]</div>
 <pre id="pre-hidden" style="width: 200px; overflow: hidden">x = "a code line far wider than the two hundred pixels of its box"</pre>
 <pre id="pre-nobar" style="width: 200px; overflow-x: auto; scrollbar-width: none">y = "a code line far wider than its box, scrolling unseen"</pre>
 <pre id="pre-scrolls" style="width: 200px; overflow-x: auto">z = "a code line far wider than its box, with its scrollbar"</pre>
@@ -257,6 +261,7 @@ def test_the_browser_check_reports_each_kind_of_fault(tmp_path):
     es5 = Path(mathjax.__file__).parent / "static" / "mathjax" / "es5"
     (tmp_path / "mathjax").mkdir()
     (tmp_path / "mathjax" / "tex-chtml.js").write_bytes((es5 / "tex-chtml.js").read_bytes())
+    (tmp_path / "softac.js").write_bytes((REPO / "site" / "_static" / "softac.js").read_bytes())
     (tmp_path / "index.html").write_text('<html><body><p id="here">fine</p></body></html>')
     (tmp_path / "broken.html").write_text(BROKEN_PAGE)
     [report] = check.check_site(tmp_path, CHROMIUM, pages=["broken.html"], log=lambda line: None)
@@ -266,13 +271,16 @@ def test_the_browser_check_reports_each_kind_of_fault(tmp_path):
     assert any("MathJax error" in p for p in problems["math"])
     assert any("$$" in p for p in problems["math"])
     # wider than its column: a start pushed out of reach, an end hidden, a scroll with no scrollbar are faults; a
-    # scroll with its scrollbar is not; at a phone's width more is too wide (the check loads the page at both)
+    # code line's scroll with its scrollbar is not, a display's is (it is read in parts), unless the site's rule
+    # (softac.js) shrinks it to fit; at a phone's width more is too wide (the check loads the page at both)
     laptop, phone = problems["fit at 1366 px"], problems["fit at 390 px"]
     assert any("cut off on the left" in p and "#eq-clipped" in p for p in laptop)
     assert any("cut off on the right" in p and "#eq-hidden" in p for p in laptop)
     assert any(p.startswith("code line #pre-hidden cut off on the right") for p in laptop)
     assert any("#pre-nobar" in p and "no visible scrollbar" in p for p in laptop)
-    assert not any("#eq-scrolls" in p or "#pre-scrolls" in p for p in laptop + phone)
+    assert not any("#pre-scrolls" in p for p in laptop + phone)
+    assert any(p.startswith("display #eq-scrolls scrolls") for p in laptop)
+    assert not any("#eq-shrinks" in p for p in laptop + phone)
     assert any("#eq-phone" in p for p in phone) and not any("#eq-phone" in p for p in laptop)
     assert any(p.startswith("inline code #long-name runs past the right edge of the screen") for p in phone)
     assert any("page is" in p and "wider than the screen" in p for p in phone)
