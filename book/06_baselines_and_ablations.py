@@ -74,7 +74,7 @@ from softac.lab.results import (column_by_seed, column_statistics, experiment_st
 from softac.lab.runs import ALGORITHMS, load_plan
 from softac.lab.show import source
 from softac.lab.stats import rank_test_p, read_hypothesis, seeds_cell, separation_everywhere, verdict_rows
-from softac.plotting import plot_learning_curves
+from softac.plotting import legend_or_pending, plot_learning_curves
 from softac.ppo import PPOAgent, PPOConfig, PPOTrainer, clipped_surrogate, gae
 from softac.sac import SAC, SACConfig
 from softac.train import evaluate, train
@@ -671,10 +671,7 @@ def plot_robots(methods: dict, env_ids: list[str], title: str, xmax: int | None 
         ax.set(title=env_id, xlabel="environment step", ylabel="deterministic return")
         if xmax is not None:
             ax.set_xlim(0, xmax * 1.04)
-        if drawn[env_id]:
-            ax.legend(fontsize=7)
-        else:
-            ax.text(0.5, 0.5, "no committed results yet", ha="center", transform=ax.transAxes)
+        legend_or_pending(ax, bool(drawn[env_id]))
     fig.suptitle(title)
     plt.tight_layout()
     plt.show()
@@ -939,10 +936,7 @@ axes[0].axhline(0, color="gray", lw=0.6)
 axes[0].set(title="eq. (overestimation): critic minus soft return", xlabel="environment step", ylabel="bias")
 axes[1].set(title="the critic's estimate and the soft return", xlabel="environment step", ylabel="value")
 for ax in axes:
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
-    else:
-        ax.text(0.5, 0.5, "no committed results yet", ha="center", transform=ax.transAxes)
+    legend_or_pending(ax)
 plt.tight_layout()
 plt.show()
 
@@ -1751,10 +1745,7 @@ for ax, (name, label) in zip(axes, (("ch06-twin-q", "SAC (tanh-Gaussian)"), ("ch
         if curve is not None:
             plot_learning_curves(ax, curve["steps"], curve["values"], label=f"{how}, seeds {curve['seeds']}")
     ax.set(title=f"{label}, Hopper-v5", xlabel="environment step", ylabel="return")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
-    else:
-        ax.text(0.5, 0.5, "no committed results yet", ha="center", transform=ax.transAxes)
+    legend_or_pending(ax)
 plt.tight_layout()
 plt.show()
 
@@ -1896,10 +1887,7 @@ for offset, (algo, name) in zip((0.97, 1.03), SWEEP_NAMES.items()):
         ax.errorbar([x for x, _ in points], centre, fmt="o-", capsize=3, label=name,
                     yerr=np.array([[m - s.worst, s.best - m] for m, (_, s) in zip(centre, points)]).T)
 ax.set(xscale="log", xlabel="learning rate", ylabel="return at 15k", title="Pendulum-v1, three runs a setting")
-if ax.get_legend_handles_labels()[0]:
-    ax.legend(fontsize=8)
-else:
-    ax.text(0.5, 0.5, "no committed results yet", ha="center", transform=ax.transAxes)
+legend_or_pending(ax, fontsize=8)
 plt.tight_layout()
 plt.show()
 

@@ -67,7 +67,7 @@ from softac.lab.runs import ALGORITHMS, load_plan
 from softac.lab.show import source
 from softac.lab.site import policy_animation, show_animations
 from softac.lab.stats import markdown_table, read_hypothesis, rank_test_p, verdict_rows
-from softac.plotting import plot_learning_curves
+from softac.plotting import legend_or_pending, plot_learning_curves
 from softac.sac import SAC, SACConfig
 from softac.train import Trainer
 
@@ -825,10 +825,7 @@ axes[1].set(xlabel="environment step", ylabel="success rate (%)", title="evaluat
 for ax, labels in ((axes[0], drawn), (axes[1], drawn_success)):
     ax.set_xlim(0, BUDGET)
     ax.xaxis.set_major_formatter(THOUSANDS)
-    if labels:
-        ax.legend(fontsize=7)
-    else:
-        ax.text(0.5, 0.5, "no committed results yet", ha="center", transform=ax.transAxes)
+    legend_or_pending(ax, bool(labels))
 plt.tight_layout()
 plt.show()
 print("plotted:", drawn or "none", "| not run yet:", [label for label in LEARNERS if label not in drawn] or "none",

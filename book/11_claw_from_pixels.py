@@ -54,7 +54,7 @@ from softac.lab.show import source
 from softac.lab.stats import read_hypothesis
 from softac.pixels import PixelReplayBuffer, PixelSAC, PixelSACConfig, PixelTrainer, shift_images
 
-from softac.plotting import plot_learning_curves
+from softac.plotting import legend_or_pending, plot_learning_curves
 
 QUICK = quick_mode()
 THOUSANDS = FuncFormatter(lambda x, _: f"{x / 1000:g}k")
@@ -494,10 +494,7 @@ axes[2].set(xlabel="Pendulum steps (2 an action)", ylabel="return (mean of 10 ep
             title="the pendulum from pixels")
 axes[2].xaxis.set_major_formatter(THOUSANDS)
 for ax in axes:
-    if ax.lines:
-        ax.legend(fontsize=7)
-    else:
-        ax.text(0.5, 0.5, "no committed results yet", ha="center", transform=ax.transAxes)
+    legend_or_pending(ax, bool(ax.lines))
 plt.tight_layout()
 plt.show()
 print("plotted:", drawn or "none")

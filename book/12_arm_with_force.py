@@ -55,7 +55,7 @@ from softac.lab.results import column_by_seed, experiment_state, exported_actors
 from softac.lab.runs import load_plan
 from softac.lab.show import source
 from softac.lab.stats import markdown_table, read_hypothesis, verdict_rows
-from softac.plotting import plot_learning_curves
+from softac.plotting import legend_or_pending, plot_learning_curves
 from softac.robot.impedance import Insertion, impedance_action, support_point
 
 QUICK = quick_mode()
@@ -630,10 +630,7 @@ axes[1].set(xlabel="environment step", ylabel="success rate (%)", title="seated 
 for ax in axes:
     ax.set_xlim(0, 100_000)
     ax.xaxis.set_major_formatter(THOUSANDS)
-    if drawn:
-        ax.legend(fontsize=7)
-    else:
-        ax.text(0.5, 0.5, "no committed results yet", ha="center", transform=ax.transAxes)
+    legend_or_pending(ax, bool(drawn))
 plt.tight_layout()
 plt.show()
 print("plotted:", drawn or "none")

@@ -52,6 +52,18 @@ def plot_learning_curves(ax, steps, returns, label: str | None = None, color=Non
     return line
 
 
+def legend_or_pending(ax, has_results: bool | None = None, fontsize: float = 7) -> None:
+    """The axes' legend, or "no committed results yet" across it when it has nothing to show (a chapter plots
+    whatever the run queue has committed so far). ``has_results`` defaults to whether anything on the axes is
+    labelled; pass it where labelled reference lines (published curves) are drawn with or without results."""
+    if has_results is None:
+        has_results = bool(ax.get_legend_handles_labels()[0])
+    if has_results:
+        ax.legend(fontsize=fontsize)
+    else:
+        ax.text(0.5, 0.5, "no committed results yet", ha="center", transform=ax.transAxes)
+
+
 def read_csv(path) -> dict[str, np.ndarray]:
     """A CSV of numbers as {column: array} (empty dict for a missing or empty file); an empty cell is nan (the run
     queue leaves one where a resumed run's older rows lack a column, e.g. alpha)."""

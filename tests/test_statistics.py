@@ -282,6 +282,28 @@ def test_a_seed_still_running_does_not_bend_the_solid_mean_it_is_dashed_where_a_
     plt.close(fig2)
 
 
+def test_a_plot_without_committed_results_says_so_instead_of_an_empty_legend():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from softac.plotting import legend_or_pending
+
+    fig, (empty, drawn, reference_only) = plt.subplots(1, 3)
+    empty.plot([0, 1], [0, 1])  # an unlabelled line is no result a legend can name
+    legend_or_pending(empty)
+    drawn.plot([0, 1], [0, 1], label="SAC")
+    legend_or_pending(drawn)
+    reference_only.axhline(1.0, label="published")  # a reference drawn, but no run of ours committed
+    legend_or_pending(reference_only, has_results=False)
+    pending = lambda ax: [t.get_text() for t in ax.texts] == ["no committed results yet"]
+    assert pending(empty) and empty.get_legend() is None
+    assert not pending(drawn) and [t.get_text() for t in drawn.get_legend().get_texts()] == ["SAC"]
+    assert pending(reference_only) and reference_only.get_legend() is None
+    plt.close(fig)
+
+
 def test_the_rank_test_is_scipys_exact_mann_whitney_without_ties_and_stays_exact_with_them():
     from scipy.stats import mannwhitneyu
     from softac.lab.results import rank_test_p
