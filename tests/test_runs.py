@@ -766,3 +766,10 @@ def test_status_prices_an_unmeasured_ppo_run_at_its_assumed_rate_marked_as_a_gue
     assert line.split()[-1] == f"~{hours:.2f}"
     assert f"chapter 6: 0 of 1 runs finished, 0.0 core-hours spent, about {hours:.1f} core-hours left" in status
     assert "chapter 4: 0 of 1 runs finished, 0.0 core-hours spent, core-hours left unknown" in status  # SAC: no guess
+
+
+def test_an_unmeasured_pixel_run_is_priced_at_its_own_assumed_rate_not_a_state_runs():
+    measured = {("sac", "softac/ClawRepeat2-v0"): [0.009]}  # the state arm's 9 ms a step
+    cost, guess = runs.price_per_step("sac-pixels", "softac/ClawPixels-v0", None, measured)
+    assert guess and cost == 1.0 / runs.ASSUMED_STEPS_PER_CPU_S["sac-pixels"] and cost > 10 * 0.009
+    assert runs.price_per_step("sac-pixels", "softac/ClawPixels-v0", 0.12, measured) == (0.12, False)  # its own

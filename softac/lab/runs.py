@@ -851,7 +851,9 @@ UNMEASURED_STEPS_PER_S = 20.0
 # the status table's guess for an algorithm that has no run measured yet, where another algorithm's rate would be far
 # off: PPO updates once per 2,048-step rollout, ~2,000 steps per CPU-second on Hopper-v5 at one thread (measured once,
 # session 5, loaded AMD EPYC), against SAC's ~100
-ASSUMED_STEPS_PER_CPU_S = {"ppo": 2000.0}
+# sac-pixels: 142-158 ms of CPU time a learning step on the claw (a convolutional encoder's update, one 48 x 48
+# frame; measured before its runs, book/runs.toml's ch11-claw-pixels comment): not a state SAC's ~100 steps/s
+ASSUMED_STEPS_PER_CPU_S = {"ppo": 2000.0, "sac-pixels": 6.7}
 
 
 def price_per_step(algo: str, env_id: str, own: float | None,
