@@ -64,6 +64,16 @@ def test_each_signature_holds_on_runs_that_show_it_and_not_on_healthy_ones(env_i
     assert not_shown == [False] * count
 
 
+def test_the_two_log_probability_bugs_do_not_show_each_others_entropy_gap():
+    # log pi in the environment's units moves the gap by log 2; the missing tanh correction by several nats
+    healthy = [r for seed in (0, 1, 2) for r in rows(HEALTHY, seed)]
+    for shown_by, read_as in (("log-pi-in-env-units", "no-tanh-correction"), ("no-tanh-correction", "log-pi-in-env-units")):
+        shown = [r for seed in (0, 1, 2) for r in rows({**HEALTHY, **SHOWS["Pendulum-v1"][shown_by]}, seed)]
+        gap_rows = [r for r in gallery.signature_rows({"healthy": healthy, read_as: shown}, "Pendulum-v1", 15_000)
+                    if "entropy" in r["measure"] and "measured" in r["measure"]]
+        assert gap_rows and not any(r["holds"] for r in gap_rows), (shown_by, read_as)
+
+
 def test_every_signature_has_a_made_up_run_that_shows_it():
     assert {(env_id, s.bug) for env_id, sigs in gallery.SIGNATURES.items() for s in sigs} == set(CASES)
 

@@ -232,6 +232,10 @@ MYSTERY_READINGS = {
 }
 
 LOG_2 = math.log(2.0)
+# the missing tanh correction's gap is predicted at several nats (chapter 9: the learner's entropy near 3.42 a
+# dimension, the measured one far lower); its signature asks for more than twice log 2, so that the other
+# log-probability bug, a constant log 2 (within a quarter nat), cannot show it too
+NO_TANH_GAP = 1.5
 
 
 def _log_2_beyond_healthy(bug, healthy):
@@ -250,8 +254,9 @@ SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
               "a quarter nat)", "learner's minus measured entropy, lag-free, late (nats)", _gap,
               _log_2_beyond_healthy, asserted=True),
     Signature("no-tanh-correction",
-              "the learner's entropy sits above the measured one, by more than half a nat beyond the healthy gap",
-              "learner's minus measured entropy, lag-free, late (nats)", _gap, _above_all(0.5), asserted=True),
+              "the learner's entropy sits above the measured one, by more than 1.5 nats beyond the healthy gap "
+              "(over twice log-pi-in-env-units' log 2)",
+              "learner's minus measured entropy, lag-free, late (nats)", _gap, _above_all(NO_TANH_GAP), asserted=True),
     Signature("alpha-without-exp", "the temperature the updates use goes below zero",
               "the lowest temperature used in the run", _lowest("alpha_used"),
               lambda bug, healthy: bool(bug) and max(bug.values()) < 0 < min(healthy.values()), asserted=True),
@@ -288,8 +293,8 @@ SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
     Signature("no-termination-mask", "the robot learns less than the healthy one", "return, late",
               _column("return_mean"), _below_all(), asserted=False, direction="less"),
     Signature("no-tanh-correction",
-              "the learner's entropy sits above the measured one: more than half a nat beyond the healthy gap",
-              "learner's minus measured entropy, lag-free, late (nats)", _gap, _above_all(0.5), asserted=False),
+              "the learner's entropy sits above the measured one: more than 1.5 nats beyond the healthy gap",
+              "learner's minus measured entropy, lag-free, late (nats)", _gap, _above_all(NO_TANH_GAP), asserted=False),
     Signature("no-tanh-correction", "more actions sit at the box's edge than in the healthy run",
               "share of actions with |tanh u| > 0.99, late", _column("saturated"), _above_all(), asserted=False),
     Signature("mean-of-twins", "the critic overestimates more than the healthy critic does", "bias, late",
