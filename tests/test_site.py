@@ -149,6 +149,24 @@ def test_every_page_passes_the_browser_check(quick_site):
     assert (screenshots / "chapters__01_maximum_entropy_rl-390-eq1.png").exists()  # the first equation, on a phone
 
 
+@pytest.mark.site
+@needs_book
+@needs_chromium
+def test_an_author_learns_which_displays_must_be_broken_without_a_rebuild(quick_site, tmp_path):
+    tool = [sys.executable, str(REPO / "site" / "display_widths.py"), "--site", str(quick_site)]
+    fits = subprocess.run(tool + [str(REPO / "book" / "01_maximum_entropy_rl.py")], capture_output=True, text=True)
+    assert fits.returncode == 0 and fits.stdout.strip().endswith("0 display(s) must be broken"), fits.stdout
+    wide = tmp_path / "13_wide.py"  # one display over twice a phone's column, one a little over it, one that fits
+    wide.write_text("# %% [markdown]\n# $$ " + " + ".join(f"x_{{{i}}}" for i in range(1, 15)) + " \\tag{too-wide} $$\n"
+                    "#\n# $$ " + " + ".join(f"y_{{{i}}}" for i in range(1, 8)) + " \\tag{a-little-wide} $$\n"
+                    "#\n# $$ z = 1 \\tag{fits} $$\n")
+    found = subprocess.run(tool + [str(wide)], capture_output=True, text=True)
+    assert found.returncode == 1 and found.stdout.strip().endswith("1 display(s) must be broken"), found.stdout
+    assert re.search(r"390 px\s+13 too-wide .*MUST BREAK", found.stdout)
+    assert re.search(r"390 px\s+13 a-little-wide .*shrinks to fit", found.stdout)
+    assert "fits" not in found.stdout.replace("shrinks to fit", "")
+
+
 def _notebook_cells(notebook, kind="code"):
     return [cell.source for cell in notebook.cells if cell.cell_type == kind]
 
