@@ -199,3 +199,23 @@ def test_softac_train_writes_the_dashboard_with_diagnostics(tmp_path):
     rows = list(csv.DictReader((out / "eval.csv").open()))
     assert len(rows) == 2 and all(c in rows[0] for c in COLUMNS) and float(rows[1]["replay_ratio"]) == 1.0
     assert (out / "dashboard.png").stat().st_size > 0
+
+
+def test_a_step_that_no_seed_read_is_a_gap_in_the_plot_not_a_warning():
+    """During the random warm-up no seed has a TD error or gradient: the median over seeds there is a gap, and the
+    figure is drawn without numpy's all-NaN warning (it used to print under every gallery figure)."""
+    import warnings
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [{"seed": seed, "step": step, "return_mean": -1000.0 + step / 10,
+             **{column: (float("nan") if step == 1000 else 1.0) for column in COLUMNS}}
+            for seed in (0, 1, 2) for step in (1000, 2000, 3000)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = dashboard.plot_dashboard({"healthy": rows, "bug": rows}, reference="healthy")
+    median = fig.axes[list(dashboard.PANELS).index("td_error")].get_lines()[0].get_ydata()
+    assert np.isnan(median[0]) and list(median[1:]) == [1.0, 1.0]
+    plt.close(fig)

@@ -37,6 +37,7 @@ optimiser), so a run trains the same, bit for bit, with it or without it (tests/
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import torch
@@ -275,13 +276,14 @@ def plot_dashboard(runs: dict[str, list[dict]], panels=tuple(PANELS), reference:
                 steps, values = by_seed(runs[label], column)
                 if not np.isfinite(values).any():
                     continue
-                with np.errstate(all="ignore"):
+                with warnings.catch_warnings():  # a step no seed has read (e.g. during warm-up) is a gap, not a warning
+                    warnings.simplefilter("ignore", RuntimeWarning)
                     median = np.nanmedian(values, axis=0) if len(values) > 1 else values[0]
+                    low, high = np.nanmin(values, axis=0), np.nanmax(values, axis=0)
                 name = label if line_label is None else f"{label}: {line_label}"
                 ax.plot(steps, median, ls=style, color=colour, lw=1.6 if label != reference else 1.3, label=name)
                 if i == 0 and len(values) > 1:
-                    ax.fill_between(steps, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=colour,
-                                    alpha=0.15, lw=0)
+                    ax.fill_between(steps, low, high, color=colour, alpha=0.15, lw=0)
             ax.set_title(title, fontsize=9)
             ax.set_yscale(scale, **({"linthresh": 1e-2} if scale == "symlog" else {}))
             ax.tick_params(labelsize=7)
