@@ -515,16 +515,52 @@ show("pendulum", pendulum, ["return", "entropy"], "log-pi-in-env-units")
 # book optimise $\log\alpha$, so that $\alpha = e^{\log\alpha}$ stays positive (chapter 3, Experiment 6). The line
 # `alpha = self.log_alpha.exp().detach()` lost its `exp()`. The update reads $\log\alpha$ itself as $\alpha$: it starts
 # at $\log 1 = 0$, and the temperature loss pushes it down while the entropy is above its target. Below zero the entropy
-# bonus turns into a penalty, and the policy is paid to be *less* random.
+# bonus turns into a penalty, and the policy is paid to be *less* random. **Prediction:** the temperature the updates
+# use goes below zero.
 #
-# **If you see** a temperature below zero, **suspect** the parameterisation: $\alpha$ must be $e^{\log\alpha}$ (or be
-# clipped at zero).
+# **The prediction failed.** The temperature does go below zero, but only for a moment. With a temperature near 0 the
+# policy's entropy soon falls below its target, and the same loss then pushes $\log\alpha$ back up. On the gallery's
+# settings that takes a few dozen updates, and no evaluation window is that short (the cell below replays it update by
+# update). From then on the bug is harmless here: $\log\alpha$ now plays $\alpha$ in the paper's own loss, linear in
+# $\alpha$, which works while $\alpha$ stays positive. It settles where the entropy meets its target, near the healthy
+# run's temperature, and the return is the healthy one's (Figure 9.2).
+#
+# What the dashboard does show is the mismatch. The agent reports its temperature as $e^{\log\alpha}$, which climbs
+# above 1. The updates use $\log\alpha$, about a seventh of that. And the first updates use a temperature near 0, where
+# they should start at 1.
+#
+# **If you see** the temperature the updates use differ from the one the agent reports, or start near 0, **suspect**
+# the parameterisation: $\alpha$ must be $e^{\log\alpha}$. Log the temperature where the loss uses it, not only where
+# it is stored; a reading below zero is the same bug, caught in its first updates.
 
 # %%
 show("pendulum", pendulum, ["return", "alpha", "entropy"], "alpha-without-exp")
+first_window = {arm: gallery.first_learning(pendulum.get(arm, []), "alpha_used") for arm in ("healthy", "alpha-without-exp")}
+print("the temperature the first updates used (step 5k to 6k), each seed:",
+      {arm: {seed: round(v, 3) for seed, v in values.items()} for arm, values in first_window.items()})
+if BOOK_RESULTS and first_window["alpha-without-exp"]:  # "near 0, where they should start at 1"
+    assert max(first_window["alpha-without-exp"].values()) < 0.1 < 0.8 < min(first_window["healthy"].values())
+
+# the first updates, one by one: seed 0's start replayed with the bug planted (in quick mode, a smaller net and warm-up)
+replay = SACConfig(fused_update=False) if not QUICK else small
+trainer = Trainer("Pendulum-v1", seed=0, config=replay)
+bugs.plant(trainer, "alpha-without-exp")
+used = []  # the temperature each update used: log alpha as it stood before the update
+for _ in range(replay.random_steps + (200 if not QUICK else 400)):
+    used.append(trainer.agent.log_alpha.item())
+    trainer.step()
+learning = used[replay.random_steps:]
+below = [i for i, value in enumerate(learning) if value < 0]
+print(f"updates that used a temperature below zero: {len(below)} of the first {len(learning)} "
+      f"(updates {below[0] + 1} to {below[-1] + 1}), lowest {min(learning):.4f}; after the last of them, "
+      f"{learning[-1]:.3f}" if below else "no update used a temperature below zero")
+assert below and learning[-1] > 0 and all(v >= 0 for v in learning[below[-1] + 1:])
+if not QUICK:  # "a few dozen updates"
+    assert len(below) < 100
 
 # %% [markdown]
-# **Figure 9.8.** `alpha-without-exp`: look for the temperature crossing zero (the symlog axis shows both signs).
+# **Figure 9.8.** `alpha-without-exp`: look for the solid temperature the updates used far below the dashed one the agent
+# reports, and starting near 0.
 
 # %% [markdown]
 # ### `target-entropy-sign`: a target entropy out of reach
@@ -661,7 +697,7 @@ for env_id, rows in signatures.items():
 # | critic further above the soft return than a healthy critic, on average over seeds (a hint) | critic | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
 # | learner's entropy far above the measured one; actions at the edge | entropy, saturated, log-std | no tanh correction; clipping instead of squashing | `no-tanh-correction` | [chapter 4](04_continuous_sac.py), eq. (tanh-log-prob) |
 # | learner's and measured entropy a constant apart | entropy | $\log\pi$ in environment units on a box that is not $[-1, 1]$ | `log-pi-in-env-units` | [chapter 4](04_continuous_sac.py), "Which units" |
-# | temperature below zero | temperature | $\alpha$ optimised directly, or $\log\alpha$ used as $\alpha$ | `alpha-without-exp` | [chapter 3](03_temperature_as_dual_variable.py), Experiment 6 |
+# | the temperature the updates use is not the one the agent reports, or starts near 0 (or below zero) | temperature, both readings | $\log\alpha$ used as $\alpha$ (or $\alpha$ optimised directly) | `alpha-without-exp` | [chapter 3](03_temperature_as_dual_variable.py), Experiment 6 |
 # | temperature climbing all run, entropy below its target | temperature, entropy | an unreachable target entropy (sign, units, a discrete target on a continuous box) | `target-entropy-sign` | [chapter 3](03_temperature_as_dual_variable.py), "which targets can be reached" |
 # | TD error and critic values far beyond the rewards' scale | TD error, gradients, critic | reward scale; a learning rate too large | `reward-scale-100` | [chapter 3](03_temperature_as_dual_variable.py) (the temperature under Adam), [chapter 6](06_baselines_and_ablations.py) (the learning-rate sweep) |
 # | replay ratio not what the config says | replay ratio | `train_freq`/`gradient_steps` knobs, an update skipped in the loop | (the healthy run shows 1) | [chapter 4](04_continuous_sac.py), the algorithm box |
@@ -684,8 +720,10 @@ for env_id, rows in signatures.items():
 #   dashboard must not change the run it watches (Experiment 2).
 # * **The entropy gap names the log-probability bug.** A constant $\log 2$ on Pendulum: $\log\pi$ in the environment's
 #   units. A large gap, with the actions at the box's edge and the log-std at its clamp: no tanh correction.
-# * **The temperature names its own bugs.** Below zero: $\log\alpha$ used as $\alpha$. Rising at every evaluation,
-#   with the entropy below its target: a target that cannot be reached.
+# * **The temperature names its own bugs, if you log the one the loss uses.** Different from the one the agent
+#   reports, and starting near 0: $\log\alpha$ used as $\alpha$ (its dip below zero lasts a few dozen updates, and
+#   the loss then repairs it). Rising at every evaluation, with the entropy below its target: a target that cannot be
+#   reached.
 # * **Late in a run, the critic's error points at the cause.** Far above the return beside a small TD error: a target
 #   that does not move, or does not stop at falls. Below, and sinking: a target that values another policy. Early on,
 #   a healthy critic sits above too.
@@ -780,9 +818,9 @@ if mystery and "healthy" in pendulum:
 # disturbed by load than wall time, but not immune to it: the learning rate measured by the two runs of the script
 # differs by up to 11% (the counted wrapper's change, the file's `counted_wrapper_change`, is within that noise). The
 # plan's comments price the gallery from the first run, without the trained actor: about 0.056 core-hours a Pendulum run
-# and 0.27 a Hopper run, 5.0 core-hours in all; the committed file is the second run. The Pendulum arms were trained by
-# `softac runs work --only` with a private `SOFTAC_RUNS` folder, the Hopper arms by the book's queue; the metadata above
-# says which machine made each.
+# and 0.27 a Hopper run, 5.0 core-hours in all; the committed file is the second run. The healthy arm's seed 0 was trained
+# by `softac runs work --only` with a private `SOFTAC_RUNS` folder, the other runs by the book's queue; the metadata
+# above says which machine made each.
 #
 # **The mystery run.** `ch09-mystery` plants a bug whose signature is mechanical, so that the exercise can be solved
 # on any seed. The plan first planted one whose signature is as noisy as the seeds; it was changed before any step of

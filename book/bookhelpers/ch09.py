@@ -97,6 +97,17 @@ def _runs(rows: list[dict]) -> dict[int, list[dict]]:
     return {seed: sorted(run, key=lambda r: int(r["step"])) for seed, run in sorted(out.items())}
 
 
+def first_learning(rows: list[dict], column: str) -> dict[int, float]:
+    """seed -> ``column`` at the run's first evaluation that has it (for the updates' readings, the first window
+    with updates: the random warm-up has none)."""
+    out = {}
+    for seed, run in _runs(rows).items():
+        found = [v for v in (_float(r.get(column)) for r in run) if math.isfinite(v)]
+        if found:
+            out[seed] = found[0]
+    return out
+
+
 def lag_free_gaps(run: list[dict]) -> dict[int, float]:
     """step -> the learner's entropy minus the measured one, the window's lag taken out, for one seed's rows.
     ``entropy_learner`` averages the window's updates and ``entropy`` is read at the window's end, so while the
@@ -198,17 +209,6 @@ def _highest_entropy_over_target(rows, env_id):
     return out
 
 
-def _lowest(column):
-    def reading(rows, env_id):
-        out = {}
-        for seed, run in _runs(rows).items():
-            values = [v for v in (_float(r.get(column)) for r in run) if math.isfinite(v)]
-            if values:
-                out[seed] = float(min(values))
-        return out
-    return reading
-
-
 def _above_all(margin=0.0):
     return lambda bug, healthy: bool(bug) and bool(healthy) and min(bug.values()) > max(healthy.values()) + margin
 
@@ -226,15 +226,17 @@ def _every(test):
 MYSTERY_READINGS = {
     "learner's minus measured entropy, lag-free (nats)": _gap,
     "temperature used": _column("alpha_used"),
+    "the agent's temperature over the one used": _ratio("alpha", "alpha_used"),
     "critic minus soft return (bias)": _column("bias"),
     "TD error": _column("td_error"),
     "share of actions at the edge": _column("saturated"),
 }
 
 LOG_2 = math.log(2.0)
-# the missing tanh correction's gap is predicted at several nats (chapter 9: the learner's entropy near 3.42 a
-# dimension, the measured one far lower); its signature asks for more than twice log 2, so that the other
-# log-probability bug, a constant log 2 (within a quarter nat), cannot show it too
+# the missing tanh correction's gap: predicted at several nats (chapter 9: the learner's entropy near 3.42 a
+# dimension, the measured one far lower), measured at 69-76 on Pendulum (its mean far past the box's edge); its
+# signature asks for more than twice log 2, so that the other log-probability bug, a constant log 2 (within a quarter
+# nat), cannot show it too
 NO_TANH_GAP = 1.5
 
 
@@ -257,9 +259,12 @@ SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
               "the learner's entropy sits above the measured one, by more than 1.5 nats beyond the healthy gap "
               "(over twice log-pi-in-env-units' log 2)",
               "learner's minus measured entropy, lag-free, late (nats)", _gap, _above_all(NO_TANH_GAP), asserted=True),
-    Signature("alpha-without-exp", "the temperature the updates use goes below zero",
-              "the lowest temperature used in the run", _lowest("alpha_used"),
-              lambda bug, healthy: bool(bug) and max(bug.values()) < 0 < min(healthy.values()), asserted=True),
+    Signature("alpha-without-exp",
+              "the updates use another temperature than the agent's own e^(log alpha): late, the agent's is over "
+              "twice the one used, where a healthy run's two agree within a quarter",
+              "the agent's temperature over the one the updates used, late", _ratio("alpha", "alpha_used"),
+              lambda bug, healthy: bool(bug) and bool(healthy) and min(bug.values()) > 2
+              and all(0.75 < v < 1.25 for v in healthy.values()), asserted=True),
     Signature("frozen-target",
               "the critic sits far above the soft return it should estimate: over 100 beyond the healthy critic",
               "critic minus soft Monte-Carlo return (bias), late", _column("bias"), _above_all(100.0), asserted=True),

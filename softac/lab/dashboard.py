@@ -223,7 +223,8 @@ def _norm(grads) -> float:
 # panel -> (title, [(column, line style, label)], y scale)
 PANELS = {
     "return": ("return (deterministic evaluation)", [("return_mean", "-", None)], "linear"),
-    "alpha": (r"temperature $\alpha$ the updates used", [("alpha_used", "-", None)], "symlog"),
+    "alpha": (r"temperature $\alpha$", [("alpha_used", "-", "the updates used"),
+                                          ("alpha", "--", r"the agent's $e^{\log\alpha}$")], "symlog"),
     "entropy": ("entropy (normalised units)", [("entropy", "-", "measured"), ("entropy_learner", "--", "learner's"),
                                                ("target_entropy", ":", "target")], "linear"),
     "critic": ("critic Q and soft MC return", [("q_estimate", "-", "Q"), ("soft_mc_return", "--", "soft return")],

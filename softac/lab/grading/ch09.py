@@ -24,9 +24,10 @@ NOT_THE_MYSTERY = {
                                  + _GAP,
     "no-termination-mask": "Pendulum never terminates: without the mask its run is the healthy one bit for bit",
     "no-tanh-correction": "without the tanh correction the log-std runs to its clamp, the learner's entropy towards "
-                          "3.42 and the measured one far lower: the gap would be several nats, not log 2; the "
+                          "3.42 and the measured one far lower: the gap would be tens of nats, not log 2; the "
                           "mystery's stays at log 2 = 0.69",
-    "alpha-without-exp": "log alpha read as alpha drives the temperature below zero; the mystery's stays positive",
+    "alpha-without-exp": ("log alpha read as alpha makes the updates use another temperature than the agent "
+                          "reports, starting near 0; the mystery's two agree, and start near 1"),
     "frozen-target": "a frozen target leaves the critic near one step's reward, far above the soft return, and "
                      "leaves log pi alone; " + _GAP,
     "mean-of-twins": "the mean of the twins makes the critic overestimate, and leaves log pi alone; " + _GAP,
