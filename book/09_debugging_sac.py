@@ -516,26 +516,32 @@ show("pendulum", pendulum, ["return", "entropy"], "log-pi-in-env-units")
 # `alpha = self.log_alpha.exp().detach()` lost its `exp()`. The update reads $\log\alpha$ itself as $\alpha$: it starts
 # at $\log 1 = 0$, and the temperature loss pushes it down while the entropy is above its target. Below zero the entropy
 # bonus turns into a penalty, and the policy is paid to be *less* random. **Prediction:** the temperature the updates
-# use goes below zero.
+# use goes below zero and stays there; the entropy collapses, and the return suffers.
 #
-# **The prediction failed.** The temperature does go below zero, but only for a moment. With a temperature near 0 the
-# policy's entropy soon falls below its target, and the same loss then pushes $\log\alpha$ back up. On the gallery's
-# settings that takes a few dozen updates, and no evaluation window is that short (the cell below replays it update by
-# update). From then on the bug is harmless here: $\log\alpha$ now plays $\alpha$ in the paper's own loss, linear in
-# $\alpha$, which works while $\alpha$ stays positive. It settles where the entropy meets its target, near the healthy
-# run's temperature, and the return is the healthy one's (Figure 9.2).
+# **The prediction failed.** The temperature did go below zero, for a few dozen updates (the cell below replays them
+# one by one), and never by more than 0.005. Then the loss pulled it back. The temperature loss is a feedback loop:
+# with a temperature near 0 the policy's entropy soon falls below its target, and from then on the loss raises the
+# temperature. A window averages 1,000 updates, so its mean stays positive (0.035 to 0.048 in the first window).
+#
+# In fact the bug turns this book's loss into the paper's. The parameter the optimiser moves is now the temperature
+# itself, so the updates minimise eq. 18, which is linear in $\alpha$ and has no $\alpha \ge 0$ constraint: hence the
+# dip. The gradient is the same, $-(\log\pi + \bar{\mathcal H})$. Only the step differs: Adam moves the parameter by
+# about its learning rate, which is now a step in $\alpha$ rather than in $\log\alpha$. The temperature settles where
+# the entropy meets its target, near where the healthy run's is heading (0.18 to 0.21 at 15k, still falling), and the
+# return is about as good as the healthy one's (Figure 9.2).
 #
 # What the dashboard does show is the mismatch. The agent reports its temperature as $e^{\log\alpha}$, which climbs
 # above 1. The updates use $\log\alpha$, about a seventh of that. And the first updates use a temperature near 0, where
 # they should start at 1.
 #
-# **If you see** the temperature the updates use differ from the one the agent reports, or start near 0, **suspect**
-# the parameterisation: $\alpha$ must be $e^{\log\alpha}$. Log the temperature where the loss uses it, not only where
-# it is stored; a reading below zero is the same bug, caught in its first updates.
+# **If you see** the temperature the updates use several times smaller than the one the agent reports, or starting
+# near 0, **suspect** the parameterisation: $\alpha$ must be $e^{\log\alpha}$. Log the temperature where the loss
+# uses it, not only where it is stored; a reading below zero is the same bug, caught in its first updates.
 
 # %%
 show("pendulum", pendulum, ["return", "alpha", "entropy"], "alpha-without-exp")
-first_window = {arm: gallery.first_learning(pendulum.get(arm, []), "alpha_used") for arm in ("healthy", "alpha-without-exp")}
+first_window = {arm: gallery.first_learning(pendulum.get(arm, []), "alpha_used")
+                for arm in ("healthy", "alpha-without-exp")}
 print("the temperature the first updates used (step 5k to 6k), each seed:",
       {arm: {seed: round(v, 3) for seed, v in values.items()} for arm, values in first_window.items()})
 if BOOK_RESULTS and first_window["alpha-without-exp"]:  # "near 0, where they should start at 1"
@@ -697,7 +703,7 @@ for env_id, rows in signatures.items():
 # | critic further above the soft return than a healthy critic, on average over seeds (a hint) | critic | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
 # | learner's entropy far above the measured one; actions at the edge | entropy, saturated, log-std | no tanh correction; clipping instead of squashing | `no-tanh-correction` | [chapter 4](04_continuous_sac.py), eq. (tanh-log-prob) |
 # | learner's and measured entropy a constant apart | entropy | $\log\pi$ in environment units on a box that is not $[-1, 1]$ | `log-pi-in-env-units` | [chapter 4](04_continuous_sac.py), "Which units" |
-# | the temperature the updates use is not the one the agent reports, or starts near 0 (or below zero) | temperature, both readings | $\log\alpha$ used as $\alpha$ (or $\alpha$ optimised directly) | `alpha-without-exp` | [chapter 3](03_temperature_as_dual_variable.py), Experiment 6 |
+# | the temperature the updates use several times smaller than the one the agent reports, or starting near 0 (or below zero) | temperature, both readings | $\log\alpha$ used as $\alpha$ (or $\alpha$ optimised directly) | `alpha-without-exp` | [chapter 3](03_temperature_as_dual_variable.py), Experiment 6 |
 # | temperature climbing all run, entropy below its target | temperature, entropy | an unreachable target entropy (sign, units, a discrete target on a continuous box) | `target-entropy-sign` | [chapter 3](03_temperature_as_dual_variable.py), "which targets can be reached" |
 # | TD error and critic values far beyond the rewards' scale | TD error, gradients, critic | reward scale; a learning rate too large | `reward-scale-100` | [chapter 3](03_temperature_as_dual_variable.py) (the temperature under Adam), [chapter 6](06_baselines_and_ablations.py) (the learning-rate sweep) |
 # | replay ratio not what the config says | replay ratio | `train_freq`/`gradient_steps` knobs, an update skipped in the loop | (the healthy run shows 1) | [chapter 4](04_continuous_sac.py), the algorithm box |
@@ -720,10 +726,10 @@ for env_id, rows in signatures.items():
 #   dashboard must not change the run it watches (Experiment 2).
 # * **The entropy gap names the log-probability bug.** A constant $\log 2$ on Pendulum: $\log\pi$ in the environment's
 #   units. A large gap, with the actions at the box's edge and the log-std at its clamp: no tanh correction.
-# * **The temperature names its own bugs, if you log the one the loss uses.** Different from the one the agent
-#   reports, and starting near 0: $\log\alpha$ used as $\alpha$ (its dip below zero lasts a few dozen updates, and
-#   the loss then repairs it). Rising at every evaluation, with the entropy below its target: a target that cannot be
-#   reached.
+# * **The temperature names its own bugs, if you log the one the loss uses.** Several times smaller than the one the
+#   agent reports, and starting near 0: $\log\alpha$ used as $\alpha$ (its dip below zero lasts a few dozen
+#   updates, and then the loss pulls it back above zero). Rising at every evaluation, with the entropy below its
+#   target: a target that cannot be reached.
 # * **Late in a run, the critic's error points at the cause.** Far above the return beside a small TD error: a target
 #   that does not move, or does not stop at falls. Below, and sinking: a target that values another policy. Early on,
 #   a healthy critic sits above too.

@@ -259,6 +259,9 @@ SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
               "the learner's entropy sits above the measured one, by more than 1.5 nats beyond the healthy gap "
               "(over twice log-pi-in-env-units' log 2)",
               "learner's minus measured entropy, lag-free, late (nats)", _gap, _above_all(NO_TANH_GAP), asserted=True),
+    # for any positive log alpha = x, e^x / x >= e > 2; a healthy run's two differ only by the window's lag, which
+    # under Adam (lr 3e-4, 1,000 updates a window) keeps the ratio within about 0.86 (alpha falling at full speed) to
+    # 1.16 (climbing, as in target-entropy-sign); the committed arms without this bug read 0.86-0.97
     Signature("alpha-without-exp",
               "the updates use another temperature than the agent's own e^(log alpha): late, the agent's is over "
               "twice the one used, where a healthy run's two agree within a quarter",
