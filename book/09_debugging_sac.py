@@ -589,22 +589,37 @@ show("pendulum", pendulum, ["return", "alpha", "entropy"], "target-entropy-sign"
 # %% [markdown]
 # ### `reward-scale-100`: rewards a hundred times larger
 #
-# The target uses $100\,r$. The critic's values, its TD error and its gradients grow about a hundredfold. Scaling the
-# rewards by 100 is the same as dividing $\alpha$ by 100: every value is 100 times larger, and the entropy bonus weighs
-# 100 times less beside them. So the temperature that gives back the healthy run is 100 times the healthy one's: 17.8
-# where that one ends at 0.178, $\log 17.8 = 2.9$ above the start. Under Adam, $\log\alpha$ moves by about
-# $\lambda = 3\cdot10^{-4}$ per update (chapter 3), so that takes about 9,600 of the run's 10,000 updates. In fact it
-# takes longer: $\alpha$ first falls, as in the healthy run.
+# The target uses $100\,r$. The critic's values, its TD error and its gradients grow a hundredfold or more: late in
+# these runs the TD error is over 200 times the healthy one's, and the critic's gradient norm thousands of times (the
+# cell prints both). Scaling the rewards by 100 is the same as dividing $\alpha$ by 100: every value is 100 times
+# larger, and the entropy bonus weighs 100 times less beside them. So the temperature that gives back the healthy run
+# is 100 times the healthy one's: about 18 where that one ends near 0.18, $\log 18 = 2.9$ above the start. Under
+# Adam, $\log\alpha$ moves by about $\lambda = 3\cdot10^{-4}$ per update (chapter 3), so that takes about 9,600 of the
+# run's 10,000 updates. In fact it takes longer, since Adam's steps fall a little short of $\lambda$: at 15k the
+# temperature is still short of 18.
 #
 # **If you see** TD errors and critic values far above the scale of one episode's rewards, **suspect** the reward scale:
 # with a learned temperature SAC adapts to it, but only slowly.
 
 # %%
 show("pendulum", pendulum, ["return", "alpha", "td_error", "gradients"], "reward-scale-100")
+if "reward-scale-100" in pendulum and "healthy" in pendulum:
+    scaled = {column: (gallery.late(pendulum["reward-scale-100"], column, "Pendulum-v1"),
+                       gallery.late(pendulum["healthy"], column, "Pendulum-v1")) for column in ("td_error", "grad_critic")}
+    for column, (bug, healthy) in scaled.items():
+        print(f"{column}, late: {gallery.spread(bug)} with the bug, {gallery.spread(healthy)} healthy: "
+              f"{min(bug.values()) / max(healthy.values()):,.0f} to {max(bug.values()) / min(healthy.values()):,.0f} times")
+    at_end = gallery.final_values(pendulum["reward-scale-100"], "alpha", 15_000)
+    print(f"the temperature at 15k: {gallery.spread(at_end)} (the healthy runs': "
+          f"{gallery.spread(gallery.final_values(pendulum['healthy'], 'alpha', 15_000))})")
+    if BOOK_RESULTS and at_end:  # "over 200 times", "thousands of times", "still short of 18"
+        assert min(scaled["td_error"][0].values()) > 200 * max(scaled["td_error"][1].values())
+        assert min(scaled["grad_critic"][0].values()) > 1_000 * max(scaled["grad_critic"][1].values())
+        assert max(at_end.values()) < 18
 
 # %% [markdown]
-# **Figure 9.10.** `reward-scale-100`: look for a TD error and a critic gradient norm tens to a hundred times the
-# gray ones (log axes).
+# **Figure 9.10.** `reward-scale-100`: look for a TD error hundreds of times the gray one, a critic gradient norm
+# thousands of times (log axes), and a temperature that climbs all run.
 
 # %% [markdown]
 # ### `truncation-as-termination`: no bootstrap at the time limit

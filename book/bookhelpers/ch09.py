@@ -344,6 +344,12 @@ def signature_table(rows: list[dict]) -> Table:
     return Table("\n".join(lines))
 
 
+def final_values(rows: list[dict], column: str, final_step: int) -> dict[int, float]:
+    """seed -> ``column`` at ``final_step``."""
+    return {int(r["seed"]): float(r[column]) for r in rows
+            if int(r["step"]) == final_step and r.get(column) not in ("", None)}
+
+
 def final_returns(arms: dict[str, list[dict]], final_step: int) -> dict[str, dict[int, float]]:
     """arm -> seed -> the return at ``final_step``."""
     out = {}
