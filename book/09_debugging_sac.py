@@ -379,8 +379,8 @@ if not healthy_seeds:
 
 # %% [markdown]
 # **Figure 9.1.** The dashboard of the healthy Pendulum runs. Each line is the median over seeds; the shaded band
-# around a panel's solid line runs from the worst seed to the best. The temperature and critic panels have symlog axes,
-# the TD error and gradient panels log axes.
+# around a panel's solid line runs from the worst seed to the best. The temperature, critic and bias panels have
+# symlog axes (the critic's and the bias's linear between $-10$ and $10$), the TD error and gradient panels log axes.
 
 # %% [markdown]
 # ### What the return alone shows
@@ -390,10 +390,15 @@ if not healthy_seeds:
 # %%
 finals = gallery.final_returns(pendulum, 15_000)
 fig, ax = plt.subplots(figsize=(8, 3.4))
-order = ["healthy"] + [arm for arm in bugs.BUGS if arm in pendulum]
+SECTIONS = ["frozen-target", "stale-next-action", "mean-of-twins", "no-tanh-correction", "log-pi-in-env-units",
+            "alpha-without-exp", "target-entropy-sign", "reward-scale-100", "truncation-as-termination"]  # as below
+order = ["healthy"] + [arm for arm in SECTIONS if arm in pendulum]
+colours = [c for k, c in enumerate(plt.rcParams["axes.prop_cycle"].by_key()["color"]) if k != 7]  # C7 is gray
 for i, arm in enumerate(order):
     values = list(finals.get(arm, {}).values())
-    ax.scatter([i] * len(values), values, color="0.5" if arm == "healthy" else f"C{i % 10}", zorder=3)
+    offsets = [0.12 * (k - (len(values) - 1) / 2) for k in range(len(values))]  # side by side, not on top
+    ax.scatter([i + o for o in offsets], values, color="0.5" if arm == "healthy" else colours[(i - 1) % len(colours)],
+               zorder=3)
 ax.set_xticks(range(len(order)), order, rotation=35, ha="right", fontsize=8)
 ax.set_ylabel("return at 15k (each seed)")
 ax.axhline(-200, color="0.8", lw=0.8, ls="--")
@@ -402,9 +407,16 @@ plt.show()
 for arm in order:
     if arm in finals:
         print(f"{arm:>26}: {gallery.spread(finals[arm], 0)}  (median, worst to best, over seeds {sorted(finals[arm])})")
+below = {arm: sum(v < -200 for v in values.values()) for arm, values in finals.items()}  # seeds below the dashed line
+if BOOK_RESULTS and len(finals) == len(SECTIONS) + 1:  # the next paragraph's sentences
+    assert {arm for arm, n in below.items() if n == 3} == {"frozen-target", "target-entropy-sign"}
+    assert below["truncation-as-termination"] == 1 and sum(below.values()) == 7
 
 # %% [markdown]
 # **Figure 9.2.** Each Pendulum arm's deterministic return at 15k steps, one dot per seed; the dashed line marks $-200$.
+#
+# Two bugs wreck the return: `frozen-target` and `target-entropy-sign`. `truncation-as-termination` cost one seed of
+# three. The other six end beside the healthy runs, so the return alone would not catch them.
 #
 # The gallery below takes the bugs one at a time: the line, what the math predicts, and what the dashboard shows.
 # Each figure draws the healthy runs in gray and the bug's in colour, on the panels where the bug shows.
@@ -413,7 +425,7 @@ for arm in order:
 # ### `frozen-target`: the Polyak step forgotten
 #
 # The line `polyak_update(self.critic_target, self.critic, self.config.tau)` is gone from `SAC.update`. The target
-# critics keep their initial weights, which read about 0 everywhere. So the critic learns
+# critics keep their initial weights, which output about 0 everywhere. So the critic learns
 # $Q(s, a) \approx r - \gamma\alpha\log\pi(\tilde a' \mid s')$: one step's reward and bonus, not a return. Pendulum's
 # rewards are negative, so one step's worth sits far above a return that adds up many. The target never moves, so the
 # critic fits it easily. The actor climbs a critic that sees one step ahead, and Pendulum needs many.
@@ -424,11 +436,12 @@ for arm in order:
 # critic sits above too (Figure 9.1).
 
 # %%
-show("pendulum", pendulum, ["return", "critic", "td_error"], "frozen-target")
+show("pendulum", pendulum, ["return", "critic", "bias", "td_error"], "frozen-target")
 
 # %% [markdown]
-# **Figure 9.3.** `frozen-target` (colour) against the healthy runs (gray): look for the solid Q near 0, far above the
-# dashed soft return, and a low TD error.
+# **Figure 9.3.** `frozen-target` (colour) against the healthy runs (gray): look for the dashed soft return stuck
+# hundreds below 0 while the solid Q sits near one step's reward, so the bias sits hundreds above the gray, and for a TD
+# error far below the gray one. A soft return can be above 0: the entropy bonus is added to every reward.
 
 # %% [markdown]
 # ### `stale-next-action`: the next action from an old policy
@@ -437,19 +450,19 @@ show("pendulum", pendulum, ["return", "critic", "td_error"], "frozen-target")
 # of the actor made at the start and never trained, as when a target actor (ported from TD3 code) is created and never
 # updated. The critic then learns the soft value of the initial, nearly random policy, not of the one acting. The actor
 # still improves on that policy, so the critic ends up below the acting policy's return, by about the improvement. It
-# gets there slowly, as bootstrapping carries the old policy's falls back through the states. And its targets are noisy,
+# gets there slowly, as bootstrapping carries the old policy's failed swing-ups back through the states. And its targets are noisy,
 # since $\tilde a'$ comes from a wide, random policy. **Prediction:** the critic sinks below the soft return as the run
 # goes on, and the TD error runs above the healthy one's.
 #
-# **If you see** the critic *below* the soft return of the policy you are running, and sinking, **suspect** the next
-# action: the target is evaluating some other, older policy.
+# **If you see** the critic *below* the soft return of the policy you are running, and sinking, with a TD error a few
+# times the healthy one, **suspect** the next action: the target is evaluating some other, older policy.
 
 # %%
-show("pendulum", pendulum, ["return", "critic", "td_error"], "stale-next-action")
+show("pendulum", pendulum, ["return", "bias", "td_error"], "stale-next-action")
 
 # %% [markdown]
-# **Figure 9.4.** `stale-next-action`: look for the solid Q sinking below the dashed soft return, and for a TD error
-# above the gray one.
+# **Figure 9.4.** `stale-next-action`: look for the bias sinking below 0 as the run goes on, and for a TD error a few
+# times the gray one.
 
 # %% [markdown]
 # ### `mean-of-twins`: the mean of the twin critics, not their minimum
@@ -462,11 +475,15 @@ show("pendulum", pendulum, ["return", "critic", "td_error"], "stale-next-action"
 # hint), **suspect** the twin minimum (or a single critic).
 
 # %%
-show("pendulum", pendulum, ["return", "critic"], "mean-of-twins")
+show("pendulum", pendulum, ["return", "bias"], "mean-of-twins")
+for arm in ("healthy", "mean-of-twins"):
+    if arm in pendulum:
+        print(f"{arm}: late bias {gallery.spread(gallery.late(pendulum[arm], 'bias', 'Pendulum-v1'))} (median over "
+              f"seeds, worst to best)")
 
 # %% [markdown]
-# **Figure 9.5.** `mean-of-twins`: look for a wider gap between the solid Q and the dashed soft return than the gray
-# one.
+# **Figure 9.5.** `mean-of-twins`: the bias a few units above the gray one, late in the run. On this scale the two
+# lines nearly coincide; the printout gives the numbers. This is the faintest mark in the gallery.
 
 # %% [markdown]
 # ### `no-tanh-correction`: $\log\pi$ without the tanh correction
@@ -478,11 +495,15 @@ show("pendulum", pendulum, ["return", "critic"], "mean-of-twins")
 # $\tfrac12\log(2\pi e) + 2 = 3.42$, above the target, so the temperature falls all run. The measured entropy is far
 # lower. With $\sigma = e^2$, at least 72% of the samples saturate wherever the mean is (Experiment 1's sum, mean 0).
 #
+# The runs bear this out, and the measured entropy sinks further than one might guess: to about $-70$ nats. Squashed
+# onto the box's edges, the density of $\tilde a$ piles up near $\pm 1$, where it is very high, so $-\log\pi$ is very
+# low.
+#
 # **If you see** the learner's entropy far above the measured one, actions at the edge of the box and the log-std at
 # its clamp, **suspect** the log-probability: its tanh correction is missing (or wrong).
 
 # %%
-show("pendulum", pendulum, ["return", "entropy", "saturated", "log_std"], "no-tanh-correction")
+show("pendulum", pendulum, ["return", "alpha", "entropy", "saturated", "log_std"], "no-tanh-correction")
 
 # %% [markdown]
 # **Figure 9.6.** `no-tanh-correction`: look for the dashed learner's entropy far above the solid measured one, and for
@@ -525,7 +546,9 @@ show("pendulum", pendulum, ["return", "entropy"], "log-pi-in-env-units")
 #
 # In fact the bug turns this book's loss into the paper's. The parameter the optimiser moves is now the temperature
 # itself, so the updates minimise eq. 18, which is linear in $\alpha$ and has no $\alpha \ge 0$ constraint: hence the
-# dip. The gradient is the same, $-(\log\pi + \bar{\mathcal H})$. Only the step differs: Adam moves the parameter by
+# dip. This book's loss is $-\log\alpha\,(\log\pi + \bar{\mathcal H})$ in $\log\alpha$; the paper's is
+# $-\alpha\,(\log\pi + \bar{\mathcal H})$ in $\alpha$. Each has the gradient $-(\log\pi + \bar{\mathcal H})$ with
+# respect to its own parameter. Only the step differs: Adam moves the parameter by
 # about its learning rate, which is now a step in $\alpha$ rather than in $\log\alpha$. The temperature settles where
 # the entropy meets its target, near where the healthy run's is heading (0.18 to 0.21 at 15k, still falling), and the
 # return is about as good as the healthy one's (Figure 9.2).
@@ -598,8 +621,9 @@ show("pendulum", pendulum, ["return", "alpha", "entropy"], "target-entropy-sign"
 # run's 10,000 updates. In fact it takes longer, since Adam's steps fall a little short of $\lambda$: at 15k the
 # temperature is still short of 18.
 #
-# **If you see** TD errors and critic values far above the scale of one episode's rewards, **suspect** the reward scale:
-# with a learned temperature SAC adapts to it, but only slowly.
+# **If you see** TD errors far above the scale of one step's reward (Pendulum's spans 16), **suspect** the reward
+# scale: with a learned temperature SAC adapts to it, but only slowly. Its temperature climbs too, as with an
+# unreachable target entropy (Figure 9.9); there the TD error stays normal.
 
 # %%
 show("pendulum", pendulum, ["return", "alpha", "td_error", "gradients"], "reward-scale-100")
@@ -629,17 +653,19 @@ if "reward-scale-100" in pendulum and "healthy" in pendulum:
 # future" looks better than the real one. The critic cannot see the time, so it averages: its values rise a little
 # everywhere. Once the pole is upright by step 200, with rewards near 0, the dropped future is small and the bias
 # barely moves. Early in training, or when a swing-up fails, $V(s')$ at the limit is hundreds below 0 (Figure 9.1's
-# first soft returns). The critic cannot fit those targets, so the TD error can run high and spiky.
+# first soft returns). The critic cannot fit those targets, so its TD error runs above a healthy critic's.
 #
-# **If you see** a TD error high and spiky while the critic, the entropy and the return look healthy, **suspect** the
-# mask at the time limit. Only chapter 4's unit tests pin it ("truncation bootstraps, termination does not").
+# **If you see** a TD error a few times the healthy one while the bias, the entropy and most returns look healthy,
+# **suspect** the mask at the time limit. The bias tells it from a stale next action, whose critic sinks below the
+# soft return. Only chapter 4's unit tests pin it ("truncation bootstraps, termination does not").
 
 # %%
-show("pendulum", pendulum, ["return", "critic", "td_error"], "truncation-as-termination")
+show("pendulum", pendulum, ["return", "bias", "td_error", "entropy"], "truncation-as-termination")
 
 # %% [markdown]
-# **Figure 9.11.** `truncation-as-termination`: look for spikes of the TD error above the gray one, with the critic
-# close to the healthy one.
+# **Figure 9.11.** `truncation-as-termination`: look for a TD error that climbs to about twice the gray one, with
+# the bias and the entropy close to the healthy ones. Unlike `stale-next-action` (Figure 9.4), the bias does not
+# sink.
 
 # %% [markdown]
 # ### On a robot: Hopper
@@ -658,7 +684,7 @@ show("pendulum", pendulum, ["return", "critic", "td_error"], "truncation-as-term
 # **suspect** the termination mask.
 
 # %%
-hopper_bugs, hopper_panels = ["no-termination-mask", "no-tanh-correction", "mean-of-twins"], ["return", "critic",
+hopper_bugs, hopper_panels = ["no-termination-mask", "no-tanh-correction", "mean-of-twins"], ["return", "bias",
                                                                                           "entropy", "saturated"]
 fig, axes = plt.subplots(len(hopper_bugs), len(hopper_panels), figsize=(15, 2.9 * len(hopper_bugs)), squeeze=False)
 for row, bug in zip(axes, hopper_bugs):
@@ -673,9 +699,8 @@ for row, bug in zip(axes, hopper_bugs):
 plt.show()
 
 # %% [markdown]
-# **Figure 9.12.** Hopper-v5: each of the three bugs (colour) against the healthy runs (gray), one row each. Look for Q
-# further above the soft return than the gray (first and third rows), and the entropy gap and saturation of Figure 9.6
-# (second row).
+# **Figure 9.12.** Hopper-v5: each of the three bugs (colour) against the healthy runs (gray), one row each. Look for
+# a bias above the gray one (first and third rows), and the entropy gap and saturation of Figure 9.6 (second row).
 
 # %% [markdown]
 # ### The signatures, checked
@@ -722,15 +747,15 @@ for env_id, rows in signatures.items():
 # | temperature climbing all run, entropy below its target | temperature, entropy | an unreachable target entropy (sign, units, a discrete target on a continuous box) | `target-entropy-sign` | [chapter 3](03_temperature_as_dual_variable.py), "which targets can be reached" |
 # | TD error and critic values far beyond the rewards' scale | TD error, gradients, critic | reward scale; a learning rate too large | `reward-scale-100` | [chapter 3](03_temperature_as_dual_variable.py) (the temperature under Adam), [chapter 6](06_baselines_and_ablations.py) (the learning-rate sweep) |
 # | replay ratio not what the config says | replay ratio | `train_freq`/`gradient_steps` knobs, an update skipped in the loop | (the healthy run shows 1) | [chapter 4](04_continuous_sac.py), the algorithm box |
-# | TD error high and spiky, the rest healthy | TD error, then the unit tests | truncation treated as termination on a task with short episodes | `truncation-as-termination` | [chapter 4](04_continuous_sac.py), the mask; [chapter 5](05_sac_on_mujoco_robots.py), how an episode ends |
+# | TD error a few times a healthy run's, the bias and the rest healthy | TD error, then the unit tests | truncation treated as termination on a task with short episodes | `truncation-as-termination` | [chapter 4](04_continuous_sac.py), the mask; [chapter 5](05_sac_on_mujoco_robots.py), how an episode ends |
 # | a resumed run dips, or starts its random phase again | the return and the replay ratio after the resume | the replay buffer, the optimisers or the step count left out of the checkpoint | - | the README's run queue (what a checkpoint holds) |
 # | two runs of one seed differ | the first step where they part | thread counts that round differently, an unseeded generator, a GPU's kernels | - | the README's "Threads"; [chapter 4](04_continuous_sac.py) (rounding, not bit-identity) |
 # | SAC refuses the task's actions | the action space | a `Discrete` space: this SAC is for boxes | - | [chapter 3](03_temperature_as_dual_variable.py), targets for discrete actions |
 #
 # **Table 9.4.** The symptom table.
 #
-# Two things the table cannot do. A bug with a faint mark (truncation as termination) is caught for sure only by a
-# unit test. And two bugs can share a symptom: the first row has two causes, which the code, not the dashboard, tells
+# Two things the table cannot do. A bug with a faint mark (the mean of the twins, truncation as termination) is
+# caught for sure only by a unit test. And two bugs can share a symptom: the first row has two causes, which the code, not the dashboard, tells
 # apart.
 
 # %% [markdown]
@@ -748,8 +773,9 @@ for env_id, rows in signatures.items():
 # * **Late in a run, the critic's error points at the cause.** Far above the return beside a small TD error: a target
 #   that does not move, or does not stop at falls. Below, and sinking: a target that values another policy. Early on,
 #   a healthy critic sits above too.
-# * **Some bugs are faint.** Truncation treated as termination shows at most as spikes of the TD error on Pendulum
-#   (Figure 9.11); a unit test, not a dashboard, is what catches it for sure.
+# * **Some bugs are faint.** The mean of the twins moves the critic's bias by a few units (Figure 9.5). Truncation
+#   treated as termination shows only as a TD error about twice the healthy one (Figure 9.11), which other causes
+#   share. A unit test, not a dashboard, is what catches them for sure.
 
 # %% [markdown]
 # ## Exercises

@@ -163,8 +163,12 @@ def _save_dashboard(out: Path, env_id: str):
 
     rows = [{k: float(v) if v not in ("", None) else float("nan") for k, v in row.items()}
             for row in csv.DictReader((out / "eval.csv").open())]
-    figure = Figure(figsize=(12.6, 8.7))
-    plot_dashboard({env_id: rows}, axes=figure.subplots(3, 3).ravel()[:len(PANELS)])
+    rows_of_panels = -(-len(PANELS) // 3)
+    figure = Figure(figsize=(12.6, 2.9 * rows_of_panels))
+    axes = figure.subplots(rows_of_panels, 3).ravel()
+    for ax in axes[len(PANELS):]:
+        ax.set_visible(False)
+    plot_dashboard({env_id: rows}, axes=axes[:len(PANELS)])
     figure.savefig(out / "dashboard.png", dpi=100)
 
 

@@ -220,7 +220,7 @@ def _norm(grads) -> float:
 
 
 # ---------------------------------------------------------------------------------------------- the figure
-# panel -> (title, [(column, line style, label)], y scale)
+# panel -> (title, [(column, line style, label)], y scale, or ("symlog", the range kept linear))
 PANELS = {
     "return": ("return (deterministic evaluation)", [("return_mean", "-", None)], "linear"),
     "alpha": (r"temperature $\alpha$", [("alpha_used", "-", "the updates used"),
@@ -228,7 +228,8 @@ PANELS = {
     "entropy": ("entropy (normalised units)", [("entropy", "-", "measured"), ("entropy_learner", "--", "learner's"),
                                                ("target_entropy", ":", "target")], "linear"),
     "critic": ("critic Q and soft MC return", [("q_estimate", "-", "Q"), ("soft_mc_return", "--", "soft return")],
-               "symlog"),
+               ("symlog", 10.0)),
+    "bias": (r"critic bias $Q - G^{\mathrm{soft}}$", [("bias", "-", None)], ("symlog", 10.0)),
     "td_error": (r"TD error $|Q - y|$", [("td_error", "-", None)], "log"),
     "gradients": ("gradient norms", [("grad_critic", "-", "critic"), ("grad_actor", "--", "actor")], "log"),
     "saturated": (r"share of actions with $|\tanh u| > 0.99$", [("saturated", "-", None)], "linear"),
@@ -286,7 +287,8 @@ def plot_dashboard(runs: dict[str, list[dict]], panels=tuple(PANELS), reference:
                 if i == 0 and len(values) > 1:
                     ax.fill_between(steps, low, high, color=colour, alpha=0.15, lw=0)
             ax.set_title(title, fontsize=9)
-            ax.set_yscale(scale, **({"linthresh": 1e-2} if scale == "symlog" else {}))
+            scale, linthresh = scale if isinstance(scale, tuple) else (scale, 1e-2)  # symlog: linear within +-linthresh
+            ax.set_yscale(scale, **({"linthresh": linthresh} if scale == "symlog" else {}))
             ax.tick_params(labelsize=7)
             ax.set_xlabel("environment step", fontsize=8)
     for ax in axes[:len(panels)]:
