@@ -73,7 +73,7 @@ from softac.lab.results import (column_by_seed, column_statistics, experiment_st
                                 plot_method_curves, setting_spread)
 from softac.lab.runs import ALGORITHMS, load_plan
 from softac.lab.show import source
-from softac.lab.stats import rank_test_p, read_hypothesis, seeds_cell, separation_everywhere, verdict_rows
+from softac.lab.stats import iqm, rank_test_p, read_hypothesis, seeds_cell, separation_everywhere, verdict_rows
 from softac.plotting import legend_or_pending, plot_learning_curves
 from softac.ppo import PPOAgent, PPOConfig, PPOTrainer, clipped_surrogate, gae
 from softac.sac import SAC, SACConfig
@@ -689,7 +689,7 @@ print("not plotted (no committed results on that robot):", missing)
 # are the ten published TD3 runs (paper settings, v1 robots). On HalfCheetah, SAC and TD3 pull away from DDPG.
 #
 # **SAC ended above DDPG on both robots in the planned comparison, but narrowly on Hopper. Against TD3 and PPO,
-# three runs do not settle it.** Table 6.3 compares each learner with SAC at the last evaluation and on the late
+# three runs do not settle it; against TD3 at its authors' current settings, ten runs a side do (below).** Table 6.3 compares each learner with SAC at the last evaluation and on the late
 # means. Chapter 5's SAC runs lie above DDPG's on both robots, at the end and on the late means. If the two learners
 # were interchangeable, that would happen with probability at most 0.005 (derived in the Reproducibility notes).
 #
@@ -711,12 +711,18 @@ display(table(pair_rows(comparison, PAIRS, ROBOTS)))
 # Three runs cannot settle SAC against TD3, so the run plan declares the comparison as a test: ten runs a side at 100k
 # steps, read by a one-sided test in the direction the SAC paper claims (chapter 5's box). There is one test for each
 # of TD3's settings, `sac-above-td3-current` and `sac-above-td3-paper`; a third, `twin-above-single-critic`, belongs
-# to the ablations. A test reads "pending", with the runs in so far, until every declared run is in (Table 6.4). So
-# far, wherever both sides have runs, they overlap. When each test was declared is in the Reproducibility notes.
+# to the ablations. A test reads "pending", with the runs in so far, until every declared run is in (Table 6.4). When
+# each test was declared is in the Reproducibility notes.
+#
+# **Against TD3 with its authors' current settings, the test is decided: SAC ends above it** (one-sided $p < 0.001$
+# over both robots). It holds on each robot alone. On HalfCheetah the interquartile means are 4,693 against 3,388
+# ($p < 0.001$); on Hopper, 773 against 367 ($p = 0.012$). The effect is not that every SAC run beats every TD3 run:
+# one TD3 run on Hopper ended above all ten of SAC's. Drawing one run of each at random, SAC's is the higher about 88
+# times in 100. The other two tests are pending; so far, wherever both sides have runs, they overlap.
 
 # %%
 # what the text says of each test: "pending", "decided" or "not decided"
-STATED = {"sac-above-td3-current": "pending", "sac-above-td3-paper": "pending", "twin-above-single-critic": "pending"}
+STATED = {"sac-above-td3-current": "decided", "sac-above-td3-paper": "pending", "twin-above-single-critic": "pending"}
 assert {name for name, h in plan.hypotheses.items() if h.chapter == 6} == set(STATED)
 readings = {name: read_hypothesis(plan, name) for name in STATED}
 stale = []  # tests that completed after the text was written (only on made-up results: the book's own fail below)
@@ -726,13 +732,27 @@ for name, reading in readings.items():
         # On the book's own results a completed test fails the chapter until its sentences (this section, the
         # ablations' headline, What we learned) and STATED are rewritten. A made-up result in the chapter's tests
         # prints a note instead, so that the test can show the reading.
-        assert not OWN_RESULTS and STATED[name] == "pending", f"{name} is {state}: the text calls it {STATED[name]}"
+        assert not OWN_RESULTS, f"{name} is {state}: the text calls it {STATED[name]}"
         stale.append(name)
-        print(f"note: {name} is complete ({'decided' if reading.decided else 'not decided'}, p = "
-              f"{reading.comparison.p:.3g}) since this chapter's text was written; the text above still calls it pending")
+        if reading.complete:
+            print(f"note: {name} is complete ({'decided' if reading.decided else 'not decided'}, p = "
+                  f"{reading.comparison.p:.3g}) since this chapter's text was written; the text above still calls it "
+                  f"{STATED[name]}")
+        else:  # made-up results that leave out runs the book has
+            print(f"note: {name} is pending on these results; the text above calls it {STATED[name]}")
     for task, (a, b) in reading.scores.items():
         if OWN_RESULTS and a and b and not reading.complete:  # "so far they overlap": more runs keep it true
             assert min(a.values()) < max(b.values()) and min(b.values()) < max(a.values()), (name, task)
+current = readings["sac-above-td3-current"]
+if OWN_RESULTS and current.complete:  # the paragraph above, number by number
+    sac_iqm = {task: iqm(np.array(list(a.values()))) for task, (a, b) in current.scores.items()}
+    td3_iqm = {task: iqm(np.array(list(b.values()))) for task, (a, b) in current.scores.items()}
+    assert current.comparison.p < 0.001 and current.comparison.p_per_task["HalfCheetah-v5"] < 0.001
+    assert round(current.comparison.p_per_task["Hopper-v5"], 3) == 0.012
+    assert [round(sac_iqm[t]) for t in ROBOTS] == [4_693, 773] and [round(td3_iqm[t]) for t in ROBOTS] == [3_388, 367]
+    hopper_sac, hopper_td3 = current.scores["Hopper-v5"]
+    assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run ... above all ten"
+    assert round(100 * current.comparison.probability) == 88
 display(table(verdict_rows(readings.values())))
 
 # %% [markdown]
@@ -1163,8 +1183,9 @@ plot_robots(family, ["Hopper-v5"], "The policy family on Hopper-v5, 100k steps",
 #   spurious spike to a quarter of its height; GAE must tell a time limit from a fall.
 # * **At 100k steps SAC ended above DDPG (2016 settings, a weak baseline) on both robots in the planned comparison,
 #   but narrowly on Hopper.** There the closest runs were 18 apart, and today's code's six SAC runs overlap DDPG's.
-#   Against TD3 and PPO, three runs do not settle it; the ten-run tests against TD3 (`sac-above-td3-current`,
-#   `sac-above-td3-paper`) are declared and pending, their runs so far overlapping. Our TD3 is consistent with its
+#   Against TD3 at its authors' current settings, ten runs a side settle it: SAC ends above on both robots
+#   (`sac-above-td3-current`, $p < 0.001$). Against TD3 at its paper's settings the ten-run test is pending, and
+#   against PPO three runs do not settle it. Our TD3 is consistent with its
 #   published runs on Hopper and lies below all ten on HalfCheetah (other settings, v1 robots; see the Reproducibility
 #   notes).
 # * **A critic's bias can be measured against the soft Monte-Carlo return, counting only states far enough from the
@@ -1254,7 +1275,8 @@ else:  # only simulated results (the chapter's tests) may be incomplete: the boo
     assert not OWN_RESULTS, {name: done for name, done in complete.items() if not done}
     print("not every experiment of this chapter is complete: the list above is not checked")
 if stale:  # made-up results only: say loudly which sentences are behind
-    print("NOT CHECKED: the sentences that call these declared tests pending, which have completed:", ", ".join(stale))
+    print("NOT CHECKED: the sentences on these declared tests, whose state on these results is not the text's:",
+          ", ".join(stale))
 
 # %% [markdown]
 # ## Exercises

@@ -180,8 +180,9 @@ def test_a_declared_comparison_that_completes_after_the_text_prints_a_note_and_b
     assert "note: twin-above-single-critic is complete (decided, p = " in text
     assert "the text above still calls it pending" in text
     # and the closing check lists it among the sentences it could not check (the book's own results would fail instead)
-    assert "NOT CHECKED: the sentences that call these declared tests pending, which have completed: " \
-           "twin-above-single-critic" in text
+    not_checked = [line for line in text.splitlines() if line.startswith("NOT CHECKED: the sentences on these declared "
+                                                                         "tests, whose state on these results is not")]
+    assert len(not_checked) == 1 and "twin-above-single-critic" in not_checked[0]
     assert "| SAC, twin critics vs SAC, one critic | Hopper-v5 | 10 v 10 |" in text and "decided: p = " in text
 
 
