@@ -717,8 +717,8 @@ display(table(pair_rows(comparison, PAIRS, ROBOTS)))
 # **Against TD3 with its authors' current settings, the test is decided: SAC ends above it** (one-sided $p < 0.001$
 # over both robots). It holds on each robot alone. On HalfCheetah the interquartile means are 4,693 against 3,388
 # ($p < 0.001$); on Hopper, 773 against 367 ($p = 0.012$). The effect is not that every SAC run beats every TD3 run:
-# one TD3 run on Hopper ended above all ten of SAC's. Drawing one run of each at random, SAC's is the higher about 88
-# times in 100. The other two tests are pending; so far, wherever both sides have runs, they overlap.
+# one TD3 run on Hopper ended above all ten of SAC's. Pick a robot, then one run of each learner on it, at random:
+# SAC's is the higher about 88 times in 100 (chapter 5's probability of improvement). The other two tests are pending; so far, wherever both sides have runs, they overlap.
 
 # %%
 # what the text says of each test: "pending", "decided" or "not decided"
