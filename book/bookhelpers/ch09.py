@@ -352,12 +352,8 @@ def final_values(rows: list[dict], column: str, final_step: int) -> dict[int, fl
 
 def final_returns(arms: dict[str, list[dict]], final_step: int) -> dict[str, dict[int, float]]:
     """arm -> seed -> the return at ``final_step``."""
-    out = {}
-    for arm, rows in arms.items():
-        values = {int(r["seed"]): float(r["return_mean"]) for r in rows if int(r["step"]) == final_step}
-        if values:
-            out[arm] = values
-    return out
+    finals = {arm: final_values(rows, "return_mean", final_step) for arm, rows in arms.items()}
+    return {arm: values for arm, values in finals.items() if values}
 
 
 def state_line(plan, task: str, arms: dict[str, list[dict]], final_step: int) -> str:
