@@ -159,16 +159,11 @@ def _save_dashboard(out: Path, env_id: str):
 
     from matplotlib.figure import Figure  # no pyplot: leaves the caller's backend alone, as train's own figure does
 
-    from softac.lab.dashboard import PANELS, plot_dashboard
+    from softac.lab.dashboard import plot_dashboard
 
     rows = [{k: float(v) if v not in ("", None) else float("nan") for k, v in row.items()}
             for row in csv.DictReader((out / "eval.csv").open())]
-    rows_of_panels = -(-len(PANELS) // 3)
-    figure = Figure(figsize=(12.6, 2.9 * rows_of_panels))
-    axes = figure.subplots(rows_of_panels, 3).ravel()
-    for ax in axes[len(PANELS):]:
-        ax.set_visible(False)
-    plot_dashboard({env_id: rows}, axes=axes[:len(PANELS)])
+    figure = plot_dashboard({env_id: rows}, figure=Figure())
     figure.savefig(out / "dashboard.png", dpi=100)
 
 

@@ -252,10 +252,12 @@ def by_seed(rows: list[dict], column: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plot_dashboard(runs: dict[str, list[dict]], panels=tuple(PANELS), reference: str | None = None, axes=None,
-                   columns: int = 3):
+                   columns: int = 3, figure=None):
     """One figure of the dashboard: a panel per entry of ``panels`` (keys of ``PANELS``), each run of ``runs``
     (label -> evaluation rows, one or more seeds) as its median over seeds, the worst-to-best band under its first
-    line; ``reference`` (a label of ``runs``) drawn in gray beneath the others. Returns the figure."""
+    line; ``reference`` (a label of ``runs``) drawn in gray beneath the others. Draws on ``axes`` if given, else
+    lays the panels out ``columns`` wide on ``figure`` (a matplotlib Figure, e.g. one made without pyplot) or on a
+    new pyplot figure. Returns the figure."""
     import matplotlib.pyplot as plt
 
     unknown = [p for p in panels if p not in PANELS]
@@ -263,8 +265,12 @@ def plot_dashboard(runs: dict[str, list[dict]], panels=tuple(PANELS), reference:
         raise ValueError(f"unknown dashboard panels {unknown}; choose from {', '.join(PANELS)}")
     if axes is None:
         rows_of_panels = math.ceil(len(panels) / columns)
-        fig, axes = plt.subplots(rows_of_panels, columns, figsize=(4.2 * columns, 2.9 * rows_of_panels), squeeze=False)
-        axes = axes.ravel()
+        size = (4.2 * columns, 2.9 * rows_of_panels)
+        if figure is None:
+            figure = plt.figure(figsize=size)
+        else:
+            figure.set_size_inches(*size)
+        axes = figure.subplots(rows_of_panels, columns, squeeze=False).ravel()
         for ax in axes[len(panels):]:
             ax.set_visible(False)
     fig = axes[0].figure
