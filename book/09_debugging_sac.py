@@ -34,13 +34,18 @@
 # * **The learner's own view against an independent measurement.** The learner computes its own entropy from its own
 #   $\log\pi$. The dashboard measures it again from the actor's outputs, with the book's equations. The critic claims
 #   a value for each state and action; the dashboard rolls the policy out and computes what that value really is.
-# * **Scale and saturation.** The TD error and the gradient norms should stay on the scale of the rewards. Actions
-#   pinned at the edge of the box, or a log-std held by its clamp, mean the policy has left the region where its
-#   gradients work.
+# * **Scale and saturation.** The TD error should stay on the scale of one step's reward, and the gradient norms
+#   steady. Actions pinned at the edge of the box, or a log-std held by its clamp, mean the policy has left the region
+#   where its gradients work.
 #
 # One rule makes the second kind of check honest. **The dashboard measures with the book's equations, not with the
 # learner's code.** Otherwise a learner with a bug in its log-probability would measure its own entropy with that bug,
-# and find it fine.
+# and find it fine. In softac, the book's equations are the library's functions, which chapter 4's unit tests pin. A
+# bug planted in one agent leaves them alone. A bug in those functions themselves is for their unit tests to catch.
+#
+# Most rules below compare a run with **a healthy one**. That is a run you trust, of the same code and settings: this
+# chapter's committed healthy runs, or your code on a task it is known to learn (Pendulum at 15k steps costs about four
+# CPU-minutes).
 #
 # The dashboard must also not change the run it watches. It draws its own random numbers from generators of its own,
 # and runs its episodes in environments of its own. A run trains the same, bit for bit, with it or without it.
@@ -59,8 +64,8 @@
 # \tilde a_k &= \tanh(u_k), \\
 # u_k &= \mu(s) + \sigma(s)\,\varepsilon_k, \end{aligned} \tag{measured-entropy} $$
 #
-# with $\log\pi$ from eq. (tanh-log-prob). The learner's reading averages the window; the measured one is taken at its
-# end. So while the entropy falls, the learner's sits above it with no bug at all. But the window's average of a
+# with $\log\pi$ from eq. (tanh-log-prob). Number the evaluation windows $t = 1, 2, \dots$ The learner's reading averages
+# window $t$; the measured one is taken at its end. So while the entropy falls, the learner's sits above it with no bug at all. But the window's average of a
 # quantity that changes steadily is the mean of its two end values. So the gap that should be 0 is
 #
 # $$ \Delta\mathcal H_t = \mathcal H_{\text{learner}, t} - \tfrac12\big(\hat{\mathcal H}_{t-1} + \hat{\mathcal H}_t\big). \tag{lag-free-gap} $$
@@ -70,7 +75,9 @@
 #
 # **The critic against the truth.** Chapter 6's measurement rolls out the policy. At each visited state and action it
 # compares the critic with the discounted soft Monte-Carlo return $G^{\text{soft}}_t$ of eq. (soft-mc-return). The mean
-# gap is the bias.
+# gap is the bias. The soft return adds its entropy bonus with the book's $\log\pi$, not the learner's. So it is the
+# value a correct critic would estimate. A learner with a wrong $\log\pi$ trains its critic towards another value, and
+# the bias shows that too.
 #
 # $$ b = \overline{\min_j Q_{\theta_j}(s_t, a_t) - G^{\text{soft}}_t}. \tag{overestimation} $$
 #
@@ -135,7 +142,7 @@ from IPython.display import display
 from scipy.stats import norm
 
 from softac import quick_mode
-from softac.distributions import LOG_STD_MAX
+from softac.distributions import LOG_STD_MAX, squashed_sample
 from softac.envs import make_env
 from softac.lab import bugs, dashboard, runs
 from softac.lab.dashboard import Dashboard, plot_dashboard
@@ -190,11 +197,13 @@ assert read["log_std_at_bound"] == 1.0 and read["log_std_mean"] == LOG_STD_MAX
 # %% [markdown]
 # ### Experiment 2: the dashboard leaves the run alone, and reads the book's entropy
 #
-# Train the same seed twice for a few hundred steps: once plain, once with the dashboard read every 100 steps.
+# Train the same seed twice for 1,500 steps (300 in quick mode): once plain, once with the dashboard read every 100
+# steps.
 # **Claims:** every weight, optimiser state, buffer row and random generator ends identical, bit for bit. And the
 # dashboard's measured entropy is the book's. Plant the missing tanh correction (the gallery's `no-tanh-correction`,
 # below) into a copy with the same weights and buffer. The measured entropy does not move; the learner's own reading
-# of it does.
+# of it does. The learner's reading, printed last, uses other states and samples than the dashboard's probe batch. So
+# its healthy value differs from the measured one by sampling noise.
 
 # %%
 steps = 300 if QUICK else 1_500
@@ -314,8 +323,12 @@ display(gallery.Table("\n".join(lines)))
 #
 # Each bug ran on Pendulum-v1 for 15k steps, three seeds, beside a healthy arm trained by the same update and seeds.
 # Hopper-v5 ran four arms for 50k steps (below). The chapter reads their committed results and trains nothing. The
-# gallery shows what each bug looks like; it does not rank the bugs. Some signatures are many times the seed-to-seed
-# spread and show on every seed: the chapter asserts those. Others are smaller than that spread, so treat them as hints.
+# gallery shows what each bug looks like; it does not rank the bugs.
+#
+# A signature is read **late** in a run, once a healthy learner has settled: from 10k of Pendulum's 15k steps (the last
+# third), and from 30k of Hopper's 50k (the last 40%). A signature that follows from the planted line, on every seed,
+# is asserted. The others are observations: the runs show them, but no comparison was declared for them in advance
+# (Table 9.3 and the Reproducibility notes).
 
 # %%
 plan = runs.load_plan()
@@ -347,8 +360,8 @@ def show(task, arms, panels, bug=None):
 # learner's entropy stays within 0.3 nats of the measured one, the lag taken out (eq. lag-free-gap), and ends near the
 # target $-1$. The critic starts hundreds above the soft return: an untrained critic reads about 0, and Pendulum's
 # rewards are negative, so a return of many steps lies far below 0. It closes to within 100 as the policy settles. Five
-# episodes make a noisy reading: one failed swing-up moves the soft return by a hundred. The TD error stays below 3, on
-# the scale of one step's reward (Pendulum's lies between $-16$ and 0). Under a quarter of the actions sit at the edge,
+# episodes make a noisy reading: one failed swing-up moves the soft return by a hundred. After the warm-up the TD error
+# stays below 3, on the scale of one step's reward (Pendulum's lies between about $-16.3$ and 0). Under a quarter of the actions sit at the edge,
 # the clamp holds no log-std, and the replay ratio is exactly 1 after the 5,000 random steps. The cell checks each of
 # these sentences on every finished healthy seed.
 
@@ -379,8 +392,11 @@ if not healthy_seeds:
 
 # %% [markdown]
 # **Figure 9.1.** The dashboard of the healthy Pendulum runs. Each line is the median over seeds; the shaded band
-# around a panel's solid line runs from the worst seed to the best. The temperature, critic and bias panels have
-# symlog axes (the critic's and the bias's linear between $-10$ and $10$), the TD error and gradient panels log axes.
+# around a panel's solid line runs from the worst seed to the best (dashed and dotted lines show the median only). The
+# temperature, critic and bias panels have *symlog* axes: logarithmic in both directions away from 0, and linear near
+# it (the critic's and the bias's between $-10$ and $10$), so that they can show values of either sign. The TD error
+# and gradient panels have log axes. The temperature panel shows the window's lag too: while the temperature falls,
+# the solid line (the window's average) sits above the dashed one (read at its end).
 
 # %% [markdown]
 # ### What the return alone shows
@@ -415,8 +431,10 @@ if BOOK_RESULTS and len(finals) == len(SECTIONS) + 1:  # the next paragraph's se
 # %% [markdown]
 # **Figure 9.2.** Each Pendulum arm's deterministic return at 15k steps, one dot per seed; the dashed line marks $-200$.
 #
-# Two bugs wreck the return: `frozen-target` and `target-entropy-sign`. `truncation-as-termination` cost one seed of
-# three. The other six end beside the healthy runs, so the return alone would not catch them.
+# Two bugs wreck the return: `frozen-target` and `target-entropy-sign`. One seed of `truncation-as-termination` ends
+# below the line, at its last evaluation only (it read $-144$ one evaluation earlier); healthy seeds dip as low in
+# mid-run (to $-344$ and $-410$ at 13k). The other six bugs end beside the healthy runs too. So the return alone would
+# catch only two of the nine.
 #
 # The gallery below takes the bugs one at a time: the line, what the math predicts, and what the dashboard shows.
 # Each figure draws the healthy runs in gray and the bug's in colour, on the panels where the bug shows.
@@ -428,20 +446,39 @@ if BOOK_RESULTS and len(finals) == len(SECTIONS) + 1:  # the next paragraph's se
 # critics keep their initial weights, which output about 0 everywhere. So the critic learns
 # $Q(s, a) \approx r - \gamma\alpha\log\pi(\tilde a' \mid s')$: one step's reward and bonus, not a return. Pendulum's
 # rewards are negative, so one step's worth sits far above a return that adds up many. The target never moves, so the
-# critic fits it easily. The actor climbs a critic that sees one step ahead, and Pendulum needs many.
+# critic fits it easily, so its TD error falls far below a healthy critic's. The actor climbs a critic that sees one
+# step ahead, and Pendulum needs many.
 #
-# **If you see**, late in a run, the critic far above the soft return while the TD error is small and the return does
-# not improve, **suspect** the target network: it is not being updated (or not from the right weights). On Pendulum,
-# "far" is a bias over 100 beyond a healthy critic's, and "small" is under a tenth of that bias. Early on, a healthy
-# critic sits above too (Figure 9.1).
+# One step ahead, there is almost nothing to climb. Pendulum's reward depends on the action only through a small
+# $0.001\,a^2$ term, so the learned critic is nearly flat in the action. The entropy bonus is all the actor can gain,
+# so the policy stays nearly uniform on the box. Its entropy sits near $\log 2 = 0.69$, the most a policy on $(-1, 1)$
+# can have, far above the target $-1$. So the temperature falls all run, by about the learning rate $\lambda$ in
+# $\log\alpha$ at every update: the fastest Adam moves it.
+#
+# **If you see**, late in a run, the critic far above the soft return, a TD error far below a healthy run's and a
+# return that does not improve, **suspect** the target network. It is not being updated, or not from the right
+# weights. On Pendulum, "far above" is a bias over 100 beyond a healthy critic's, and "far below" is under a fifth of
+# the healthy TD error. Early on, a healthy critic sits above too (Figure 9.1).
 
 # %%
-show("pendulum", pendulum, ["return", "critic", "bias", "td_error"], "frozen-target")
+show("pendulum", pendulum, ["return", "critic", "bias", "td_error", "entropy", "alpha"], "frozen-target")
+if "frozen-target" in pendulum and "healthy" in pendulum:
+    frozen = {column: gallery.late(pendulum["frozen-target"], column, "Pendulum-v1") for column in ("td_error", "entropy")}
+    healthy_td = gallery.late(pendulum["healthy"], "td_error", "Pendulum-v1")
+    frozen_alpha = gallery.final_values(pendulum["frozen-target"], "alpha", 15_000)
+    updates = 15_000 - SACConfig().random_steps
+    print(f"late TD error {gallery.spread(frozen['td_error'])} against the healthy {gallery.spread(healthy_td)}; "
+          f"measured entropy {gallery.spread(frozen['entropy'])} (log 2 = {math.log(2):.2f}); temperature at 15k "
+          f"{gallery.spread(frozen_alpha, 3)}, log alpha down by {-math.log(max(frozen_alpha.values())):.3f} in {updates:,} "
+          f"updates (lambda per update would be {updates * SACConfig().lr:.2f})")
+    if BOOK_RESULTS:  # "near log 2", "by about the learning rate at every update"
+        assert all(abs(v - math.log(2)) < 0.05 for v in frozen["entropy"].values())
+        assert all(0.9 < -math.log(v) / (updates * SACConfig().lr) < 1.01 for v in frozen_alpha.values())
 
 # %% [markdown]
-# **Figure 9.3.** `frozen-target` (colour) against the healthy runs (gray): look for the dashed soft return stuck
-# hundreds below 0 while the solid Q sits near one step's reward, so the bias sits hundreds above the gray, and for a TD
-# error far below the gray one. A soft return can be above 0: the entropy bonus is added to every reward.
+# **Figure 9.3.** `frozen-target` (colour) against the healthy runs (gray). Look for the dashed soft return stuck
+# hundreds below 0 while the solid Q sits near one step's reward, so that the bias sits hundreds above the gray. Look
+# too for a TD error far below the gray one, and an entropy held near $\log 2$ while the temperature falls all run.
 
 # %% [markdown]
 # ### `stale-next-action`: the next action from an old policy
@@ -449,13 +486,15 @@ show("pendulum", pendulum, ["return", "critic", "bias", "td_error"], "frozen-tar
 # In eq. (soft-q-target), $\tilde a' \sim \pi(\cdot \mid s')$ comes from the *current* policy. Here it comes from a copy
 # of the actor made at the start and never trained, as when a target actor (ported from TD3 code) is created and never
 # updated. The critic then learns the soft value of the initial, nearly random policy, not of the one acting. The actor
-# still improves on that policy, so the critic ends up below the acting policy's return, by about the improvement. It
+# still improves on that policy, so the critic ends up below the acting policy's return. It
 # gets there slowly, as bootstrapping carries the old policy's failed swing-ups back through the states. And its targets are noisy,
 # since $\tilde a'$ comes from a wide, random policy. **Prediction:** the critic sinks below the soft return as the run
 # goes on, and the TD error runs above the healthy one's.
 #
 # **If you see** the critic *below* the soft return of the policy you are running, and sinking, with a TD error a few
-# times the healthy one, **suspect** the next action: the target is evaluating some other, older policy.
+# times the healthy one, while the temperature is steady, **suspect** the next action: the target is evaluating some
+# other, older policy. Check the temperature: one that climbs sinks the critic too, since the critic lags the growing
+# entropy bonus (Figures 9.9 and 9.10).
 
 # %%
 show("pendulum", pendulum, ["return", "bias", "td_error"], "stale-next-action")
@@ -469,10 +508,12 @@ show("pendulum", pendulum, ["return", "bias", "td_error"], "stale-next-action")
 #
 # Chapter 4 showed in a toy model that the actor, climbing a noisy critic, finds its errors upwards; the minimum of two
 # critics cancels part of that. The mean of the two cancels less. **Prediction:** the critic overestimates more than the
-# healthy one.
+# healthy one. The dashboard's bias reads the minimum of the twins, as a healthy target does; this learner's own target
+# takes their mean, which sits higher still, so the bias understates the bug.
 #
-# **If you see** the critic sit above the soft return by more than a healthy critic does, on average over seeds (a
-# hint), **suspect** the twin minimum (or a single critic).
+# **If you see** the critic sit above the soft return by more than a healthy critic does, over several seeds (a hint),
+# and no entropy gap, **suspect** the twin minimum (or a single critic). Check the entropy gap first: a bug in
+# $\log\pi$ lifts the critic too, by more (the next two sections).
 
 # %%
 show("pendulum", pendulum, ["return", "bias"], "mean-of-twins")
@@ -495,15 +536,26 @@ for arm in ("healthy", "mean-of-twins"):
 # $\tfrac12\log(2\pi e) + 2 = 3.42$, above the target, so the temperature falls all run. The measured entropy is far
 # lower. With $\sigma = e^2$, at least 72% of the samples saturate wherever the mean is (Experiment 1's sum, mean 0).
 #
-# The runs bear this out, and the measured entropy sinks further than one might guess: to about $-70$ nats. Squashed
-# onto the box's edges, the density of $\tilde a$ piles up near $\pm 1$, where it is very high, so $-\log\pi$ is very
-# low.
+# The runs bear this out, and the measured entropy sinks further than $\sigma = e^2$ alone explains: to about $-70$
+# nats. Nothing holds the mean back. The learner's $\log\pi$ no longer depends on it, and the critic's gradient through
+# a saturated $\tanh$ vanishes. So the mean drifts far past the edge, and the samples pile up at $\pm 1$, where the
+# density of $\tilde a$ is very high and $-\log\pi$ very low. The next cell measures the entropy at the clamp's
+# $\sigma$ for a few means: the mean has to sit tens of units past the edge to reach $-70$.
+#
+# The critic, trained with the learner's entropy bonus, values every state far above the soft return the dashboard
+# computes with the book's: late, the bias reads about 250 (Table 9.3 prints it). A raised bias here is not the
+# target network's bug; the entropy gap tells them apart.
 #
 # **If you see** the learner's entropy far above the measured one, actions at the edge of the box and the log-std at
 # its clamp, **suspect** the log-probability: its tanh correction is missing (or wrong).
 
 # %%
 show("pendulum", pendulum, ["return", "alpha", "entropy", "saturated", "log_std"], "no-tanh-correction")
+eps = torch.randn(100_000, 1, generator=torch.Generator().manual_seed(0))
+for mean_u in (0.0, 10.0, 20.0, 35.0):  # the book's entropy of the tanh-Gaussian at the clamp's sigma = e^2
+    _, log_pi = squashed_sample(torch.full_like(eps, mean_u), torch.full_like(eps, LOG_STD_MAX), torch.ones(1),
+                                torch.zeros(1), noise=eps)
+    print(f"mean {mean_u:>4.0f} (the box's edge is at |u| = 2.6), sigma = e^2: entropy {-log_pi.mean().item():6.1f} nats")
 
 # %% [markdown]
 # **Figure 9.6.** `no-tanh-correction`: look for the dashed learner's entropy far above the solid measured one, and for
@@ -519,15 +571,31 @@ show("pendulum", pendulum, ["return", "alpha", "entropy", "saturated", "log_std"
 # 15k-step run need not reach. The gap between the two is $\log 2$ all the way. On a box $[-1, 1]$, such as Hopper's,
 # the bug changes nothing: $\log 1 = 0$, bit for bit.
 #
+# The critic learns the learner's entropy bonus, $\alpha\log 2$ more at every step than the book's. Summed over the
+# steps after the first, that lifts every value above the soft return the dashboard computes by
+# $\alpha\log 2\,\gamma/(1-\gamma)$: about 11.6 at this arm's late $\alpha \approx 0.17$. So this bug raises the bias
+# too, more than `mean-of-twins` does; the cell prints both.
+#
 # **If you see** the learner's entropy and the measured one a constant apart, **suspect** the units of $\log\pi$: the
-# constant is $\sum_i \log h_i$ of the box.
+# constant is $\sum_i \log h_i$ of the box. Table 9.3 gives the gap with the window's lag taken out.
 
 # %%
-show("pendulum", pendulum, ["return", "entropy"], "log-pi-in-env-units")
+show("pendulum", pendulum, ["return", "entropy", "bias"], "log-pi-in-env-units")
+if "log-pi-in-env-units" in pendulum and "healthy" in pendulum:
+    env_units = {column: gallery.late(pendulum["log-pi-in-env-units"], column, "Pendulum-v1")
+                 for column in ("bias", "alpha_used")}
+    healthy_bias = gallery.late(pendulum["healthy"], "bias", "Pendulum-v1")
+    gamma = SACConfig().gamma
+    shift = {seed: a * math.log(2) * gamma / (1 - gamma) for seed, a in env_units["alpha_used"].items()}
+    print(f"late bias {gallery.spread(env_units['bias'])} against the healthy {gallery.spread(healthy_bias)}; "
+          f"predicted shift alpha log 2 gamma / (1 - gamma) = {gallery.spread(shift)}")
+    if BOOK_RESULTS:  # the bias lifted by about the predicted shift, beyond every healthy seed
+        lift = min(env_units["bias"].values()) - max(healthy_bias.values())
+        assert 0.5 * min(shift.values()) < lift < 1.5 * max(shift.values())
 
 # %% [markdown]
 # **Figure 9.7.** `log-pi-in-env-units`: look for the dashed learner's entropy about 0.69 above the solid measured one
-# (a little more while the entropy falls).
+# (a little more while the entropy falls), and for a bias about 10 above the gray one.
 
 # %% [markdown]
 # ### `alpha-without-exp`: the temperature's parameter read as $\alpha$
@@ -539,8 +607,8 @@ show("pendulum", pendulum, ["return", "entropy"], "log-pi-in-env-units")
 # bonus turns into a penalty, and the policy is paid to be *less* random. **Prediction:** the temperature the updates
 # use goes below zero and stays there; the entropy collapses, and the return suffers.
 #
-# **The prediction failed.** The temperature did go below zero, for a few dozen updates (the cell below replays them
-# one by one), and never by more than 0.005. Then the loss pulled it back. The temperature loss is a feedback loop:
+# **The prediction failed.** The temperature did go below zero, for a few dozen updates (the cell below replays seed
+# 0's first updates one by one), and never by more than 0.005. Then the loss pulled it back. The temperature loss is a feedback loop:
 # with a temperature near 0 the policy's entropy soon falls below its target, and from then on the loss raises the
 # temperature. A window averages 1,000 updates, so its mean stays positive (0.035 to 0.048 in the first window).
 #
@@ -548,10 +616,10 @@ show("pendulum", pendulum, ["return", "entropy"], "log-pi-in-env-units")
 # itself, so the updates minimise eq. 18, which is linear in $\alpha$ and has no $\alpha \ge 0$ constraint: hence the
 # dip. This book's loss is $-\log\alpha\,(\log\pi + \bar{\mathcal H})$ in $\log\alpha$; the paper's is
 # $-\alpha\,(\log\pi + \bar{\mathcal H})$ in $\alpha$. Each has the gradient $-(\log\pi + \bar{\mathcal H})$ with
-# respect to its own parameter. Only the step differs: Adam moves the parameter by
-# about its learning rate, which is now a step in $\alpha$ rather than in $\log\alpha$. The temperature settles where
-# the entropy meets its target, near where the healthy run's is heading (0.18 to 0.21 at 15k, still falling), and the
-# return is about as good as the healthy one's (Figure 9.2).
+# respect to its own parameter. So the optimiser takes the same steps as before. Adam moves the parameter by about its
+# learning rate each time, but the parameter is now read as $\alpha$ itself, not as $\log\alpha$. The temperature
+# settles where the entropy meets its target. That is near where the healthy run's is heading (the agent's $\alpha$
+# is 0.17 to 0.20 at 15k, still falling). And the return is about as good as the healthy one's (Figure 9.2).
 #
 # What the dashboard does show is the mismatch. The agent reports its temperature as $e^{\log\alpha}$, which climbs
 # above 1. The updates use $\log\alpha$, about a seventh of that. And the first updates use a temperature near 0, where
@@ -559,7 +627,8 @@ show("pendulum", pendulum, ["return", "entropy"], "log-pi-in-env-units")
 #
 # **If you see** the temperature the updates use several times smaller than the one the agent reports, or starting
 # near 0, **suspect** the parameterisation: $\alpha$ must be $e^{\log\alpha}$. Log the temperature where the loss
-# uses it, not only where it is stored; a reading below zero is the same bug, caught in its first updates.
+# uses it, not only where it is stored. Logged at every update, not averaged over a window, a temperature below zero
+# is the same bug, caught in its first updates.
 
 # %%
 show("pendulum", pendulum, ["return", "alpha", "entropy"], "alpha-without-exp")
@@ -599,15 +668,24 @@ if not QUICK:  # "a few dozen updates"
 # then grows without bound. The temperature loss's gradient never changes sign, so under Adam $\log\alpha$ climbs by
 # about the learning rate $\lambda = 3\cdot10^{-4}$ at every update, whatever the policy does.
 #
+# The critic falls behind too. Its entropy bonus grows with the temperature, faster than bootstrapping carries it
+# back through the states. So the critic sinks below the soft return, as `stale-next-action`'s does for another
+# reason, and its TD error runs about twice the healthy one's.
+#
 # **If you see** the temperature rise at every evaluation while the entropy stays below its target, **suspect** the
-# target entropy: it cannot be reached (check its sign, and its units).
+# target entropy: it cannot be reached (check its sign, and its units). Here the dotted target line sits at $+1$, above
+# every entropy a policy on the box can have.
 
 # %%
-show("pendulum", pendulum, ["return", "alpha", "entropy"], "target-entropy-sign")
+show("pendulum", pendulum, ["return", "alpha", "entropy", "bias", "td_error"], "target-entropy-sign")
+if "target-entropy-sign" in pendulum and "healthy" in pendulum:
+    for column in ("bias", "td_error"):
+        print(f"{column}, late: {gallery.spread(gallery.late(pendulum['target-entropy-sign'], column, 'Pendulum-v1'))} "
+              f"with the bug, {gallery.spread(gallery.late(pendulum['healthy'], column, 'Pendulum-v1'))} healthy")
 
 # %% [markdown]
-# **Figure 9.9.** `target-entropy-sign`: look for a temperature that climbs at every evaluation, and entropies below the
-# dotted target.
+# **Figure 9.9.** `target-entropy-sign`: look for a temperature that climbs at every evaluation, entropies below the
+# dotted target at $+1$, and a critic that sinks below the soft return.
 
 # %% [markdown]
 # ### `reward-scale-100`: rewards a hundred times larger
@@ -616,14 +694,15 @@ show("pendulum", pendulum, ["return", "alpha", "entropy"], "target-entropy-sign"
 # these runs the TD error is over 200 times the healthy one's, and the critic's gradient norm thousands of times (the
 # cell prints both). Scaling the rewards by 100 is the same as dividing $\alpha$ by 100: every value is 100 times
 # larger, and the entropy bonus weighs 100 times less beside them. So the temperature that gives back the healthy run
-# is 100 times the healthy one's: about 18 where that one ends near 0.18, $\log 18 = 2.9$ above the start. Under
-# Adam, $\log\alpha$ moves by about $\lambda = 3\cdot10^{-4}$ per update (chapter 3), so that takes about 9,600 of the
-# run's 10,000 updates. In fact it takes longer, since Adam's steps fall a little short of $\lambda$: at 15k the
-# temperature is still short of 18.
+# is 100 times the healthy one's: about 19 where that one ends near 0.19, $\log 19 = 2.9$ above the start. Under
+# Adam, $\log\alpha$ moves by at most about $\lambda = 3\cdot10^{-4}$ per update (chapter 3), so that takes about
+# 9,800 of the run's 10,000 updates. In fact it takes longer, since Adam's steps average less than $\lambda$ (the
+# first window even dips): at 15k the temperature is still short of 19.
 #
 # **If you see** TD errors far above the scale of one step's reward (Pendulum's spans 16), **suspect** the reward
 # scale: with a learned temperature SAC adapts to it, but only slowly. Its temperature climbs too, as with an
-# unreachable target entropy (Figure 9.9); there the TD error stays normal.
+# unreachable target entropy (Figure 9.9). There the TD error is about twice the healthy one's, not hundreds of
+# times.
 
 # %%
 show("pendulum", pendulum, ["return", "alpha", "td_error", "gradients"], "reward-scale-100")
@@ -639,7 +718,7 @@ if "reward-scale-100" in pendulum and "healthy" in pendulum:
     if BOOK_RESULTS and at_end:  # "over 200 times", "thousands of times", "still short of 18"
         assert min(scaled["td_error"][0].values()) > 200 * max(scaled["td_error"][1].values())
         assert min(scaled["grad_critic"][0].values()) > 1_000 * max(scaled["grad_critic"][1].values())
-        assert max(at_end.values()) < 18
+        assert max(at_end.values()) < 100 * min(gallery.final_values(pendulum["healthy"], "alpha", 15_000).values())
 
 # %% [markdown]
 # **Figure 9.10.** `reward-scale-100`: look for a TD error hundreds of times the gray one, a critic gradient norm
@@ -650,22 +729,29 @@ if "reward-scale-100" in pendulum and "healthy" in pendulum:
 #
 # The mask uses `terminated or truncated`. Every Pendulum episode is cut at 200 steps, so one transition in 200 is
 # treated as a last step, and its target drops the future $\gamma V(s')$. Pendulum's rewards are negative, so "no
-# future" looks better than the real one. The critic cannot see the time, so it averages: its values rise a little
-# everywhere. Once the pole is upright by step 200, with rewards near 0, the dropped future is small and the bias
-# barely moves. Early in training, or when a swing-up fails, $V(s')$ at the limit is hundreds below 0 (Figure 9.1's
-# first soft returns). The critic cannot fit those targets, so its TD error runs above a healthy critic's.
+# future" looks better than the real one. The critic cannot see the time, so it averages, and its values rise. How
+# much depends on what is dropped. While swing-ups still fail, $V(s')$ at the limit is hundreds below 0 (Figure 9.1's
+# first soft returns). Dropping it lifts the critic: most of its readings between 8k and 10k steps sit tens to
+# hundreds above the healthy one's (the cell prints them, beside `stale-next-action`'s, which swing as high). Once the pole is upright by step 200, with rewards near 0, the dropped future is
+# small, and late in the run the bias is back beside the healthy one. The critic cannot fit targets that jump at the
+# time limit, so its TD error runs above a healthy critic's, about twice it.
 #
-# **If you see** a TD error a few times the healthy one while the bias, the entropy and most returns look healthy,
-# **suspect** the mask at the time limit. The bias tells it from a stale next action, whose critic sinks below the
-# soft return. Only chapter 4's unit tests pin it ("truncation bootstraps, termination does not").
+# **If you see** a TD error about twice the healthy one, late, while the bias, the entropy and most returns look
+# healthy, **suspect** the mask at the time limit. The bias tells it from a stale next action, whose critic sinks tens
+# below the soft return. Only chapter 4's unit tests pin it ("truncation bootstraps, termination does not").
 
 # %%
 show("pendulum", pendulum, ["return", "bias", "td_error", "entropy"], "truncation-as-termination")
+for arm in ("healthy", "truncation-as-termination", "stale-next-action"):
+    if arm in pendulum:
+        mid = {seed: [round(r["bias"]) for r in sorted(pendulum[arm], key=lambda r: r["step"])
+                      if r["seed"] == seed and 8_000 <= r["step"] <= 10_000] for seed in gallery.seeds_in(pendulum[arm], 15_000)}
+        print(f"{arm}: bias at 8k, 9k, 10k by seed {mid}; late {gallery.spread(gallery.late(pendulum[arm], 'bias', 'Pendulum-v1'))}")
 
 # %% [markdown]
 # **Figure 9.11.** `truncation-as-termination`: look for a TD error that climbs to about twice the gray one, with
-# the bias and the entropy close to the healthy ones. Unlike `stale-next-action` (Figure 9.4), the bias does not
-# sink.
+# the entropy close to the healthy one, and a bias raised in mid-run and back beside the gray one late. Unlike
+# `stale-next-action` (Figure 9.4), the bias does not sink.
 
 # %% [markdown]
 # ### On a robot: Hopper
@@ -700,7 +786,8 @@ plt.show()
 
 # %% [markdown]
 # **Figure 9.12.** Hopper-v5: each of the three bugs (colour) against the healthy runs (gray), one row each. Look for
-# a bias above the gray one (first and third rows), and the entropy gap and saturation of Figure 9.6 (second row).
+# a bias above the gray one (first and third rows), and the entropy gap and saturation of Figure 9.6 (second row),
+# where the critic, trained with the learner's entropy, sits above the soft return too.
 
 # %% [markdown]
 # ### The signatures, checked
@@ -738,16 +825,16 @@ for env_id, rows in signatures.items():
 #
 # | symptom | look at | likely causes | in the gallery | explained in |
 # |---|---|---|---|---|
-# | late in a run: return flat, critic far **above** the soft return (Pendulum: by 100 more than a healthy critic), TD error under a tenth of that bias | critic, TD error | target critics not updated, or never synced; a bootstrap through terminal states | `frozen-target`, `no-termination-mask` (Hopper) | [chapter 4](04_continuous_sac.py), eq. (polyak) and (soft-q-target) |
-# | critic **below** the soft return of the running policy, and sinking | critic, TD error | the next action from a stale or target policy; a bug in the target's $\log\pi$ | `stale-next-action` | [chapter 4](04_continuous_sac.py), eq. (soft-q-target) |
-# | critic further above the soft return than a healthy critic, on average over seeds (a hint) | critic | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
+# | late in a run: return flat, critic far **above** the soft return (Pendulum: by 100 more than a healthy critic); with a frozen target, the TD error far below a healthy one's | critic, TD error, entropy gap | target critics not updated, or never synced; a bootstrap through terminal states; a $\log\pi$ bug (then the entropies disagree too) | `frozen-target`, `no-termination-mask` (Hopper), `no-tanh-correction` | [chapter 4](04_continuous_sac.py), eq. (polyak) and (soft-q-target) |
+# | critic **below** the soft return of the running policy, and sinking, with the temperature steady | critic, TD error, temperature | the next action from a stale or target policy; a bug in the target's $\log\pi$ (a climbing temperature sinks it too) | `stale-next-action` | [chapter 4](04_continuous_sac.py), eq. (soft-q-target) |
+# | critic further above the soft return than a healthy critic, over several seeds (a hint), and no entropy gap | critic, entropy | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
 # | learner's entropy far above the measured one; actions at the edge | entropy, saturated, log-std | no tanh correction; clipping instead of squashing | `no-tanh-correction` | [chapter 4](04_continuous_sac.py), eq. (tanh-log-prob) |
-# | learner's and measured entropy a constant apart | entropy | $\log\pi$ in environment units on a box that is not $[-1, 1]$ | `log-pi-in-env-units` | [chapter 4](04_continuous_sac.py), "Which units" |
+# | learner's and measured entropy a constant apart; the critic a little above the soft return | entropy, bias | $\log\pi$ in environment units on a box that is not $[-1, 1]$ | `log-pi-in-env-units` | [chapter 4](04_continuous_sac.py), "Which units" |
 # | the temperature the updates use several times smaller than the one the agent reports, or starting near 0 (or below zero) | temperature, both readings | $\log\alpha$ used as $\alpha$ (or $\alpha$ optimised directly) | `alpha-without-exp` | [chapter 3](03_temperature_as_dual_variable.py), Experiment 6 |
-# | temperature climbing all run, entropy below its target | temperature, entropy | an unreachable target entropy (sign, units, a discrete target on a continuous box) | `target-entropy-sign` | [chapter 3](03_temperature_as_dual_variable.py), "which targets can be reached" |
-# | TD error and critic values far beyond the rewards' scale | TD error, gradients, critic | reward scale; a learning rate too large | `reward-scale-100` | [chapter 3](03_temperature_as_dual_variable.py) (the temperature under Adam), [chapter 6](06_baselines_and_ablations.py) (the learning-rate sweep) |
+# | temperature climbing all run, entropy below its target, TD error about twice a healthy one's | temperature, entropy, TD error | an unreachable target entropy (sign, units, a discrete target on a continuous box) | `target-entropy-sign` | [chapter 3](03_temperature_as_dual_variable.py), "which targets can be reached" |
+# | TD error and gradients far beyond the rewards' scale (hundreds of times a healthy run's) | TD error, gradients | reward scale; a learning rate too large | `reward-scale-100` | [chapter 3](03_temperature_as_dual_variable.py) (the temperature under Adam), [chapter 6](06_baselines_and_ablations.py) (the learning-rate sweep) |
 # | replay ratio not what the config says | replay ratio | `train_freq`/`gradient_steps` knobs, an update skipped in the loop | (the healthy run shows 1) | [chapter 4](04_continuous_sac.py), the algorithm box |
-# | TD error a few times a healthy run's, the bias and the rest healthy | TD error, then the unit tests | truncation treated as termination on a task with short episodes | `truncation-as-termination` | [chapter 4](04_continuous_sac.py), the mask; [chapter 5](05_sac_on_mujoco_robots.py), how an episode ends |
+# | TD error about twice a healthy run's late, the bias and the rest healthy | TD error, then the unit tests | truncation treated as termination on a task with short episodes | `truncation-as-termination` | [chapter 4](04_continuous_sac.py), the mask; [chapter 5](05_sac_on_mujoco_robots.py), how an episode ends |
 # | a resumed run dips, or starts its random phase again | the return and the replay ratio after the resume | the replay buffer, the optimisers or the step count left out of the checkpoint | - | the README's run queue (what a checkpoint holds) |
 # | two runs of one seed differ | the first step where they part | thread counts that round differently, an unseeded generator, a GPU's kernels | - | the README's "Threads"; [chapter 4](04_continuous_sac.py) (rounding, not bit-identity) |
 # | SAC refuses the task's actions | the action space | a `Discrete` space: this SAC is for boxes | - | [chapter 3](03_temperature_as_dual_variable.py), targets for discrete actions |
@@ -767,12 +854,12 @@ for env_id, rows in signatures.items():
 # * **The entropy gap names the log-probability bug.** A constant $\log 2$ on Pendulum: $\log\pi$ in the environment's
 #   units. A large gap, with the actions at the box's edge and the log-std at its clamp: no tanh correction.
 # * **The temperature names its own bugs, if you log the one the loss uses.** Several times smaller than the one the
-#   agent reports, and starting near 0: $\log\alpha$ used as $\alpha$ (its dip below zero lasts a few dozen
-#   updates, and then the loss pulls it back above zero). Rising at every evaluation, with the entropy below its
-#   target: a target that cannot be reached.
-# * **Late in a run, the critic's error points at the cause.** Far above the return beside a small TD error: a target
-#   that does not move, or does not stop at falls. Below, and sinking: a target that values another policy. Early on,
-#   a healthy critic sits above too.
+#   agent reports, and starting near 0: $\log\alpha$ used as $\alpha$. Its dip below zero lasts a few dozen updates,
+#   and then the loss pulls it back. Rising at every evaluation, with the entropy below its target: a target that
+#   cannot be reached.
+# * **Late in a run, the critic's error points at the cause.** Far above the return beside a tiny TD error: a target
+#   that does not move. Above, with the entropies apart: a wrong $\log\pi$. Below, and sinking, with the temperature
+#   steady: a target that values another policy. Early on, a healthy critic sits above too.
 # * **Some bugs are faint.** The mean of the twins moves the critic's bias by a few units (Figure 9.5). Truncation
 #   treated as termination shows only as a TD error about twice the healthy one (Figure 9.11), which other causes
 #   share. A unit test, not a dashboard, is what catches them for sure.
@@ -838,11 +925,16 @@ if mystery and "healthy" in pendulum:
 
 # %% [markdown]
 # **Asserted and observed.** The gallery is descriptive at three seeds: it declares no comparison in the plan. A
-# mechanical effect of a planted line, many times what the seeds vary by, is asserted on the book's results. A reading
-# as noisy as the seeds (a shift of the bias or the TD error within the seeds' spread, a share of saturated actions) is
-# an observation, printed in Table 9.3 with its one-sided exact rank $p$ (Mann-Whitney) against the healthy seeds; at
-# three seeds a side the smallest $p$ can be is $1/20$ (chapter 5's box on what $n$ seeds can tell you). The healthy
-# bias moves by tens between readings, which is why `mean-of-twins`'s signature is only observed.
+# signature that follows from the planted line, whatever the seed, is asserted on the book's results. The others are
+# observations, even where the runs separate clearly: that the TD error of `stale-next-action` runs above the healthy
+# one's is what the runs show, not a consequence of the line that holds on every seed. Table 9.3 prints each
+# observation with the one-sided exact rank $p$ (Mann-Whitney) of its three seeds against the healthy three. Read it as
+# a measure of separation, not as a test at chapter 5's 5% level. At three seeds a side the smallest $p$ can be is
+# $1/20$, which means only "every seed beyond every healthy seed" (chapter 5's box on what $n$ seeds can tell you). And
+# the arms share their seeds and their first 5,000 random steps, so the samples are paired, which a rank test of two
+# independent groups ignores. Table 9.3 gives medians with the worst and best seed, since at three seeds the median is
+# one of them. The healthy bias moves by tens between readings, which is why `mean-of-twins`'s signature is only
+# observed.
 #
 # **The dashboard.** `softac.lab.dashboard`, every evaluation row: the window's updates counted by a wrapper of the
 # trainer's update (`CountedUpdate`: tensor sums, no host sync); a probe batch of 256 buffer rows drawn with
@@ -850,7 +942,8 @@ if mystery and "healthy" in pendulum:
 # the book's entropy, saturation and clamp share from 4 samples per probe state; five sampled episodes seeded
 # seed + 6,000,000 + step + episode, in copies of the task whose time limit is extended by $H$ (Pendulum: 659 steps,
 # Hopper: 1,459), stepped together so that one batched forward of the actor serves them all. The soft return uses the
-# temperature the window's updates used, so that it is the value the critic was trained to estimate. A window that
+# temperature the window's updates used and the book's $\log\pi$: the value a correct critic, trained in that window,
+# would estimate. A learner with a wrong $\log\pi$ trains its critic towards another value, which the bias shows too. A window that
 # starts at a resume covers the steps since the resume. `tests/test_dashboard.py` checks the bit-for-bit claim on both
 # updates (`SAC.update` and the fused one), the replay ratio at two updates per step, the hand case of Experiment 1,
 # that the measured entropy ignores a planted log-probability bug, and the queue's and the CLI's columns.

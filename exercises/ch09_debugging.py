@@ -50,6 +50,6 @@ def update(agent, batch) -> dict:
 
 def saturated_share(mean, log_std, noise, threshold=0.99) -> float:
     """The dashboard's `saturated` column: the share of the coordinates of the sampled normalised actions
-    y = tanh(mean + exp(log_std) * noise) with |y| > threshold.  mean, log_std, noise: (B, A) -> a float in [0, 1]."""
+    y = tanh(mean + exp(log_std) * noise) with |y| > threshold.  mean, log_std, noise: (B, A), log_std as given (no clamp) -> a float in [0, 1]."""
     # TODO: one coordinate is one entry of the (B, A) array; count |y| strictly above the threshold.
     raise NotImplementedError

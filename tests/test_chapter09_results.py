@@ -25,7 +25,7 @@ SHOWS = {"Pendulum-v1": {
     "log-pi-in-env-units": {"entropy": -1.0 - math.log(2)},
     "no-tanh-correction": {"saturated": 0.9, "entropy": -6.0},
     "alpha-without-exp": {"alpha_used": 0.17, "alpha": 1.18},  # log alpha used; the agent reports e^(log alpha)
-    "frozen-target": {"q_estimate": -2.0, "bias": 158.0, "td_error": 0.5},
+    "frozen-target": {"q_estimate": -2.0, "bias": 158.0, "td_error": 0.3},
     "mean-of-twins": {"bias": 40.0},
     "stale-next-action": {"q_estimate": -700.0, "bias": -540.0, "td_error": 4.0},
     "reward-scale-100": {"td_error": 200.0},

@@ -271,8 +271,10 @@ SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
     Signature("frozen-target",
               "the critic sits far above the soft return it should estimate: over 100 beyond the healthy critic",
               "critic minus soft Monte-Carlo return (bias), late", _column("bias"), _above_all(100.0), asserted=True),
-    Signature("frozen-target", "its TD error stays small beside that bias: under a tenth of it",
-              "TD error over bias, late", _ratio("td_error", "bias"), _every(lambda v: 0 < v < 0.1), asserted=True),
+    # the target never moves, so the critic fits it far better than a healthy critic fits a moving one
+    Signature("frozen-target", "its TD error sits far below the healthy one's: under a fifth of it",
+              "TD error, late", _column("td_error"), lambda bug, healthy: bool(bug) and bool(healthy)
+              and max(bug.values()) < 0.2 * min(healthy.values()), asserted=True),
     Signature("reward-scale-100", "the TD error is more than ten times the healthy one's", "TD error, late",
               _column("td_error"), lambda bug, healthy: bool(bug) and bool(healthy)
               and min(bug.values()) > 10 * max(healthy.values()), asserted=True),

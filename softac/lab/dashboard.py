@@ -297,8 +297,31 @@ def plot_dashboard(runs: dict[str, list[dict]], panels=tuple(PANELS), reference:
             ax.set_yscale(scale, **({"linthresh": linthresh} if scale == "symlog" else {}))
             ax.tick_params(labelsize=7)
             ax.set_xlabel("environment step", fontsize=8)
-    for ax in axes[:len(panels)]:
+    for ax, panel in zip(axes, panels):
+        _label_narrow_log_axis(ax, PANELS[panel][2])
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=6)
+            ax.legend(fontsize=6, framealpha=0.6)
     fig.tight_layout()
     return fig
+
+
+def _label_narrow_log_axis(ax, scale):
+    """Ticks at 1, 2 and 5 of each power of ten on a log or symlog panel whose data span under two decades, which
+    matplotlib would label with one tick or none (e.g. a temperature falling from 1 to 0.2)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter, SymmetricalLogLocator
+
+    scale, linthresh = scale if isinstance(scale, tuple) else (scale, 1e-2)
+    if scale not in ("log", "symlog"):
+        return
+    low, high = ax.dataLim.intervaly
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return
+    magnitudes = [abs(v) for v in (low, high) if abs(v) > (linthresh if scale == "symlog" else 0)]
+    if scale == "symlog" and low < 0 < high:
+        return  # both signs: the default ticks, either side of 0, read fine
+    if len(magnitudes) == 2 and math.log10(max(magnitudes) / min(magnitudes)) < 2:
+        subs = (1.0, 2.0, 5.0)
+        ax.yaxis.set_major_locator(LogLocator(base=10, subs=subs) if scale == "log"
+                                   else SymmetricalLogLocator(base=10, linthresh=linthresh, subs=subs))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
