@@ -223,10 +223,10 @@ def _every(test):
 
 # what the exercise prints of the mystery run beside the healthy seeds: one late reading for each kind of signature,
 # so that the printout favours no bug
-MYSTERY_READINGS = {
-    "learner's minus measured entropy, lag-free (nats)": _gap,
+MYSTERY_READINGS = {  # in the dashboard's order, so that the list does not point at the answer
     "temperature used": _column("alpha_used"),
     "the agent's temperature over the one used": _ratio("alpha", "alpha_used"),
+    "learner's minus measured entropy, lag-free (nats)": _gap,
     "critic minus soft return (bias)": _column("bias"),
     "TD error": _column("td_error"),
     "share of actions at the edge": _column("saturated"),

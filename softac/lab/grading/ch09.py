@@ -30,7 +30,8 @@ NOT_THE_MYSTERY = {
                           "reports, starting near 0; the mystery's two agree, and start near 1"),
     "frozen-target": "a frozen target leaves the critic near one step's reward, far above the soft return, and "
                      "leaves log pi alone; " + _GAP,
-    "mean-of-twins": "the mean of the twins makes the critic overestimate, and leaves log pi alone; " + _GAP,
+    "mean-of-twins": "the mean of the twins makes the critic overestimate, and leaves log pi alone; " + _GAP
+                     + " (a log pi bug lifts the critic above the soft return too: read the entropy gap first)",
     "reward-scale-100": "the critic and the TD error would be on a scale a hundred times the healthy one's, and log "
                         "pi is left alone; " + _GAP,
     "target-entropy-sign": "the target entropy would read +1, and the temperature would climb at every "
