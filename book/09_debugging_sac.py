@@ -524,7 +524,8 @@ for arm in ("healthy", "mean-of-twins"):
 
 # %% [markdown]
 # **Figure 9.5.** `mean-of-twins`: the bias a few units above the gray one, late in the run. On this scale the two
-# lines nearly coincide; the printout gives the numbers. This is the faintest mark in the gallery.
+# lines nearly coincide; the printout gives the numbers. This is the faintest mark of the Pendulum gallery (Hopper's
+# is plain: Figure 9.12).
 
 # %% [markdown]
 # ### `no-tanh-correction`: $\log\pi$ without the tanh correction
@@ -783,11 +784,62 @@ for row, bug in zip(axes, hopper_bugs):
     row[0].set_ylabel(bug, fontsize=9)
     print(f"{bug}: {'in' if bug in hopper else 'not committed yet'}; healthy: {'in' if 'healthy' in hopper else 'not yet'}")
 plt.show()
+hopper_columns = {"return": ("return_mean", 0), "bias": ("bias", 1), "TD error": ("td_error", 2),
+                  "temperature used": ("alpha_used", 5), "saturated": ("saturated", 2)}
+finished_hopper = {arm: [r for r in hopper.get(arm, []) if int(r["seed"]) in gallery.seeds_in(hopper[arm], 50_000)]
+            for arm in ["healthy", *hopper_bugs]}
+hopper_late = {arm: {name: gallery.late(rows, column, "Hopper-v5") for name, (column, _) in hopper_columns.items()}
+               for arm, rows in finished_hopper.items() if rows}
+lines = ["| arm | " + " | ".join(f"{name}, late" for name in hopper_columns) + " |",
+         "|---|" + "---|" * len(hopper_columns)]
+for arm, readings in hopper_late.items():
+    lines.append(f"| `{arm}` | " + " | ".join(gallery.spread(readings[name], digits)
+                                             for name, (_, digits) in hopper_columns.items()) + " |")
+display(gallery.Table("\n".join(lines)))
+if BOOK_RESULTS and len(hopper_late) == 1 + len(hopper_bugs):  # the sentences under Figure 9.12
+    healthy_late, mask_late, tanh_late, twins_late = (hopper_late[arm] for arm in ["healthy", *hopper_bugs])
+    assert min(mask_late["bias"].values()) > max(healthy_late["bias"].values())
+    assert max(mask_late["return"].values()) < min(healthy_late["return"].values())
+    assert max(mask_late["TD error"].values()) < min(healthy_late["TD error"].values())  # "below the healthy one's"
+    assert all(3e-5 < v < 5e-5 for v in tanh_late["temperature used"].values())  # "about 4e-5": no bonus, no lift
+    tanh_learner = gallery.late(finished_hopper["no-tanh-correction"], "entropy_learner", "Hopper-v5")
+    first_lift = {seed: next(r["bias"] for r in sorted(finished_hopper["no-tanh-correction"], key=lambda r: r["step"])
+                             if r["seed"] == seed and math.isfinite(r["alpha_used"]))
+                  for seed in gallery.seeds_in(finished_hopper["no-tanh-correction"], 50_000)}
+    assert min(first_lift.values()) > 1_000  # "lifted by thousands early": the first window with updates
+    assert all(abs(v - 3 * (0.5 * math.log(2 * math.pi * math.e) + LOG_STD_MAX)) < 0.05 for v in tanh_learner.values())
+    assert max(tanh_late["bias"].values()) < max(healthy_late["bias"].values())
+    assert min(twins_late["bias"].values()) > 5 * max(healthy_late["bias"].values())  # "plain"
+    stated = {("healthy", "bias"): (6, 15), ("healthy", "return"): (334, 468),
+              ("no-termination-mask", "bias"): (105, 984), ("no-termination-mask", "return"): (4, 196),
+              ("mean-of-twins", "bias"): (95, 128)}
+    for (arm, name), (low, high) in stated.items():  # the ranges the sentences give
+        assert (round(min(hopper_late[arm][name].values())), round(max(hopper_late[arm][name].values()))) == (low, high)
+    tanh_gap = gallery.late_entropy_gap(finished_hopper["no-tanh-correction"], "Hopper-v5")
+    assert (round(min(tanh_gap.values())), round(max(tanh_gap.values()))) == (276, 375)
+    saturated_percent = [round(100 * v) for v in tanh_late["saturated"].values()]
+    assert (min(saturated_percent), max(saturated_percent)) == (96, 98)
 
 # %% [markdown]
 # **Figure 9.12.** Hopper-v5: each of the three bugs (colour) against the healthy runs (gray), one row each. Look for
-# a bias above the gray one (first and third rows), and the entropy gap and saturation of Figure 9.6 (second row),
-# where the critic, trained with the learner's entropy, sits above the soft return too.
+# a bias above the gray one (first and third rows), and the entropy gap and saturation of Figure 9.6 (second row). The
+# table gives each arm's late readings: the median over seeds, worst to best.
+#
+# What the robot shows, bug by bug:
+#
+# * `no-termination-mask` does what the argument said. The critic sits far above the soft return (late bias
+#   105 to 984, against the healthy 6 to 15), and the robot learns little (late return 4 to 196, against
+#   334 to 468). Its TD error is *below* the healthy one's, as `frozen-target`'s is. A large bias beside a small TD
+#   error says that the critic fits its target well, and the target is wrong.
+# * `no-tanh-correction` shows its entropy gap, hundreds of nats here (276 to 375), with 96 to 98% of the actions at
+#   the edge. The learner's entropy sits at $3 \times 3.42 = 10.3$, the clamp's peak in three dimensions. The critic
+#   is lifted by thousands early, while the temperature is still large, and not at all late. By then the temperature
+#   has fallen to about $4\cdot10^{-5}$, so the entropy bonus vanishes, and the lift with it: the lift is the
+#   temperature times the gap. The return does not give the bug away either.
+# * `mean-of-twins`, the faintest mark on Pendulum, is plain on Hopper: a late bias of 95 to 128, against the healthy
+#   6 to 15. That is close to what chapter 6 measured for a single critic on this robot (late means of 111 to 175
+#   at 100k steps). Chapter 4's toy model says why the mean fails where the minimum holds: the actor climbs the
+#   critics' errors, and the mean of two keeps more of them.
 
 # %% [markdown]
 # ### The signatures, checked
@@ -827,7 +879,7 @@ for env_id, rows in signatures.items():
 # |---|---|---|---|---|
 # | late in a run: return flat, critic far **above** the soft return (Pendulum: by 100 more than a healthy critic); with a frozen target, the TD error far below a healthy one's | critic, TD error, entropy gap | target critics not updated, or never synced; a bootstrap through terminal states; a $\log\pi$ bug (then the entropies disagree too) | `frozen-target`, `no-termination-mask` (Hopper), `no-tanh-correction` | [chapter 4](04_continuous_sac.py), eq. (polyak) and (soft-q-target) |
 # | critic **below** the soft return of the running policy, and sinking, with the temperature steady | critic, TD error, temperature | the next action from a stale or target policy; a bug in the target's $\log\pi$ (a climbing temperature sinks it too) | `stale-next-action` | [chapter 4](04_continuous_sac.py), eq. (soft-q-target) |
-# | critic further above the soft return than a healthy critic, over several seeds (a hint), and no entropy gap | critic, entropy | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
+# | critic further above the soft return than a healthy critic, and no entropy gap (on Pendulum a hint over several seeds; on Hopper about tenfold) | critic, entropy | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
 # | learner's entropy far above the measured one; actions at the edge | entropy, saturated, log-std | no tanh correction; clipping instead of squashing | `no-tanh-correction` | [chapter 4](04_continuous_sac.py), eq. (tanh-log-prob) |
 # | learner's and measured entropy a constant apart; the critic a little above the soft return | entropy, bias | $\log\pi$ in environment units on a box that is not $[-1, 1]$ | `log-pi-in-env-units` | [chapter 4](04_continuous_sac.py), "Which units" |
 # | the temperature the updates use several times smaller than the one the agent reports, or starting near 0 (or below zero) | temperature, both readings | $\log\alpha$ used as $\alpha$ (or $\alpha$ optimised directly) | `alpha-without-exp` | [chapter 3](03_temperature_as_dual_variable.py), Experiment 6 |
@@ -841,9 +893,10 @@ for env_id, rows in signatures.items():
 #
 # **Table 9.4.** The symptom table.
 #
-# Two things the table cannot do. A bug with a faint mark (the mean of the twins, truncation as termination) is
-# caught for sure only by a unit test. And two bugs can share a symptom: the first row has two causes, which the code, not the dashboard, tells
-# apart.
+# Two things the table cannot do. A bug with a faint mark (the mean of the twins on Pendulum, truncation as
+# termination) is caught for sure only by a unit test. And bugs can share a symptom. The first row has three causes:
+# the entropy gap tells the $\log\pi$ bug from the other two, and only the code tells those two apart (though a task
+# without terminations, like Pendulum, rules out the mask).
 
 # %% [markdown]
 # ## What we learned
@@ -860,9 +913,10 @@ for env_id, rows in signatures.items():
 # * **Late in a run, the critic's error points at the cause.** Far above the return beside a tiny TD error: a target
 #   that does not move. Above, with the entropies apart: a wrong $\log\pi$. Below, and sinking, with the temperature
 #   steady: a target that values another policy. Early on, a healthy critic sits above too.
-# * **Some bugs are faint.** The mean of the twins moves the critic's bias by a few units (Figure 9.5). Truncation
-#   treated as termination shows only as a TD error about twice the healthy one (Figure 9.11), which other causes
-#   share. A unit test, not a dashboard, is what catches them for sure.
+# * **Some bugs are faint on one task and plain on another.** The mean of the twins moves Pendulum's bias by a few
+#   units (Figure 9.5), and Hopper's about tenfold (Figure 9.12). Truncation treated as termination shows only as a TD
+#   error about twice the healthy one (Figure 9.11), which other causes share. A unit test, not a dashboard, is what
+#   catches them for sure.
 
 # %% [markdown]
 # ## Exercises

@@ -157,7 +157,9 @@ def _save_dashboard(out: Path, env_id: str):
     """dashboard.png beside eval.csv: every panel of chapter 9's dashboard for this run."""
     import csv
 
-    from matplotlib.figure import Figure  # no pyplot: leaves the caller's backend alone, as train's own figure does
+    from matplotlib.figure import (
+        Figure,  # no pyplot: leaves the caller's backend alone, as train's own figure does
+    )
 
     from softac.lab.dashboard import plot_dashboard
 
@@ -302,10 +304,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--target", default="exercises", help="folder holding chNN_*.py (default: exercises)")
     p.set_defaults(func=_grade)
 
-    from softac.lab.runs import add_cli as add_runs_cli  # the run queue: softac runs status | work
+    from softac.lab.runs import (
+        add_cli as add_runs_cli,  # the run queue: softac runs status | work
+    )
 
     add_runs_cli(sub)
-    from softac.lab.site import add_cli as add_book_cli  # the book as a website: softac book build | check
+    from softac.lab.site import (
+        add_cli as add_book_cli,  # the book as a website: softac book build | check
+    )
 
     add_book_cli(sub)
     return parser

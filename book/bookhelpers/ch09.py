@@ -165,7 +165,7 @@ class Signature:
     direction: str = "greater"
 
 
-def _gap(rows, env_id):
+def late_entropy_gap(rows, env_id):
     """seed -> the median over the late windows of the lag-free entropy gap (learner's minus measured, nats)."""
     out = {}
     for seed, run in _runs(rows).items():
@@ -226,7 +226,7 @@ def _every(test):
 MYSTERY_READINGS = {  # in the dashboard's order, so that the list does not point at the answer
     "temperature used": _column("alpha_used"),
     "the agent's temperature over the one used": _ratio("alpha", "alpha_used"),
-    "learner's minus measured entropy, lag-free (nats)": _gap,
+    "learner's minus measured entropy, lag-free (nats)": late_entropy_gap,
     "critic minus soft return (bias)": _column("bias"),
     "TD error": _column("td_error"),
     "share of actions at the edge": _column("saturated"),
@@ -253,12 +253,13 @@ SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
     # asserted: mechanical effects, many times the seed noise
     Signature("log-pi-in-env-units",
               "the learner's entropy sits log 2 = 0.69 nats above the measured one, beyond the healthy gap (within "
-              "a quarter nat)", "learner's minus measured entropy, lag-free, late (nats)", _gap,
+              "a quarter nat)", "learner's minus measured entropy, lag-free, late (nats)", late_entropy_gap,
               _log_2_beyond_healthy, asserted=True),
     Signature("no-tanh-correction",
               "the learner's entropy sits above the measured one, by more than 1.5 nats beyond the healthy gap "
               "(over twice log-pi-in-env-units' log 2)",
-              "learner's minus measured entropy, lag-free, late (nats)", _gap, _above_all(NO_TANH_GAP), asserted=True),
+              "learner's minus measured entropy, lag-free, late (nats)", late_entropy_gap, _above_all(NO_TANH_GAP),
+              asserted=True),
     # for any positive log alpha = x, e^x / x >= e > 2; a healthy run's two differ only by the window's lag, which
     # under Adam (lr 3e-4, 1,000 updates a window) keeps the ratio within about 0.86 (alpha falling at full speed) to
     # 1.16 (climbing, as in target-entropy-sign); the committed arms without this bug read 0.86-0.97
@@ -304,7 +305,8 @@ SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
               _column("return_mean"), _below_all(), asserted=False, direction="less"),
     Signature("no-tanh-correction",
               "the learner's entropy sits above the measured one: more than 1.5 nats beyond the healthy gap",
-              "learner's minus measured entropy, lag-free, late (nats)", _gap, _above_all(NO_TANH_GAP), asserted=False),
+              "learner's minus measured entropy, lag-free, late (nats)", late_entropy_gap, _above_all(NO_TANH_GAP),
+              asserted=False),
     Signature("no-tanh-correction", "more actions sit at the box's edge than in the healthy run",
               "share of actions with |tanh u| > 0.99, late", _column("saturated"), _above_all(), asserted=False),
     Signature("mean-of-twins", "the critic overestimates more than the healthy critic does", "bias, late",

@@ -308,7 +308,12 @@ def plot_dashboard(runs: dict[str, list[dict]], panels=tuple(PANELS), reference:
 def _label_narrow_log_axis(ax, scale):
     """Ticks at 1, 2 and 5 of each power of ten on a log or symlog panel whose data span under two decades, which
     matplotlib would label with one tick or none (e.g. a temperature falling from 1 to 0.2)."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter, SymmetricalLogLocator
+    from matplotlib.ticker import (
+        FuncFormatter,
+        LogLocator,
+        NullFormatter,
+        SymmetricalLogLocator,
+    )
 
     scale, linthresh = scale if isinstance(scale, tuple) else (scale, 1e-2)
     if scale not in ("log", "symlog"):
