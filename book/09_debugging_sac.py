@@ -34,8 +34,8 @@
 # * **The learner's own view against an independent measurement.** The learner computes its own entropy from its own
 #   $\log\pi$. The dashboard measures it again from the actor's outputs, with the book's equations. The critic claims
 #   a value for each state and action; the dashboard rolls the policy out and computes what that value really is.
-# * **Scale and saturation.** The TD error should stay on the scale of one step's reward, and the gradient norms
-#   steady. Actions pinned at the edge of the box, or a log-std held by its clamp, mean the policy has left the region
+# * **Scale and saturation.** The TD error should stay on the scale of one step's reward. The gradient norms have no
+#   set value: compare them with a healthy run's, beside which a bug can move them by orders of magnitude. Actions pinned at the edge of the box, or a log-std held by its clamp, mean the policy has left the region
 #   where its gradients work.
 #
 # One rule makes the second kind of check honest. **The dashboard measures with the book's equations, not with the
@@ -44,8 +44,8 @@
 # bug planted in one agent leaves them alone. A bug in those functions themselves is for their unit tests to catch.
 #
 # Most rules below compare a run with **a healthy one**. That is a run you trust, of the same code and settings: this
-# chapter's committed healthy runs, or your code on a task it is known to learn (Pendulum at 15k steps costs about four
-# CPU-minutes).
+# chapter's committed healthy runs, or your code on a task it is known to learn (Pendulum at 15k steps costs a few
+# CPU-minutes: Table 9.1 prices it).
 #
 # The dashboard must also not change the run it watches. It draws its own random numbers from generators of its own,
 # and runs its episodes in environments of its own. A run trains the same, bit for bit, with it or without it.
@@ -65,8 +65,9 @@
 # u_k &= \mu(s) + \sigma(s)\,\varepsilon_k, \end{aligned} \tag{measured-entropy} $$
 #
 # with $\log\pi$ from eq. (tanh-log-prob). Number the evaluation windows $t = 1, 2, \dots$ The learner's reading averages
-# window $t$; the measured one is taken at its end. So while the entropy falls, the learner's sits above it with no bug at all. But the window's average of a
-# quantity that changes steadily is the mean of its two end values. So the gap that should be 0 is
+# window $t$; the measured one is taken at its end. So while the entropy falls, the learner's sits above it with no
+# bug at all. The lag is easy to take out: the window's average of a quantity that changes steadily is the mean of
+# its two end values. So the gap that should be 0 is
 #
 # $$ \Delta\mathcal H_t = \mathcal H_{\text{learner}, t} - \tfrac12\big(\hat{\mathcal H}_{t-1} + \hat{\mathcal H}_t\big). \tag{lag-free-gap} $$
 #
@@ -136,6 +137,7 @@ import math
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+import numpy as np
 import torch
 from bookhelpers import ch09 as gallery
 from IPython.display import display
@@ -252,7 +254,7 @@ print(f"measured entropy: healthy {book_read['entropy']:.4f}, with the bug plant
 assert book_read["entropy"] == bug_read["entropy"] and book_read["saturated"] == bug_read["saturated"]
 healthy_policy = watched.agent.policy
 torch.manual_seed(0)
-_, log_pi_book = healthy_policy(watched.buffer.storage[:256, :3])
+_, log_pi_book = healthy_policy(watched.buffer.storage[:256, :3])  # a row's first 3 columns: Pendulum's observation
 torch.manual_seed(0)
 _, log_pi_bug = planted.agent.policy(planted.buffer.storage[:256, :3])
 print(f"the learner's own entropy on 256 buffer states: healthy {-log_pi_book.mean():.3f}, "
@@ -396,7 +398,10 @@ if not healthy_seeds:
 # temperature, critic and bias panels have *symlog* axes: logarithmic in both directions away from 0, and linear near
 # it (the critic's and the bias's between $-10$ and $10$), so that they can show values of either sign. The TD error
 # and gradient panels have log axes. The temperature panel shows the window's lag too: while the temperature falls,
-# the solid line (the window's average) sits above the dashed one (read at its end).
+# the solid line (the window's average) sits above the dashed one (read at its end). Late in the run the soft return
+# can sit above 0 although every reward is negative: it adds the entropy bonus along the sampled episodes, which at 9k
+# adds 10 to 17 (the CSV's soft and plain returns differ by it). The probe batch's entropy is negative then; the
+# episodes' states are not the buffer's.
 
 # %% [markdown]
 # ### What the return alone shows
@@ -493,8 +498,8 @@ if "frozen-target" in pendulum and "healthy" in pendulum:
 #
 # **If you see** the critic *below* the soft return of the policy you are running, and sinking, with a TD error a few
 # times the healthy one, while the temperature is steady, **suspect** the next action: the target is evaluating some
-# other, older policy. Check the temperature: one that climbs sinks the critic too, since the critic lags the growing
-# entropy bonus (Figures 9.9 and 9.10).
+# other, older policy. Check the temperature: one that climbs, with the entropy above 0, sinks the critic too, since
+# the critic lags the growing entropy bonus (Figure 9.9).
 
 # %%
 show("pendulum", pendulum, ["return", "bias", "td_error"], "stale-next-action")
@@ -507,8 +512,8 @@ show("pendulum", pendulum, ["return", "bias", "td_error"], "stale-next-action")
 # ### `mean-of-twins`: the mean of the twin critics, not their minimum
 #
 # Chapter 4 showed in a toy model that the actor, climbing a noisy critic, finds its errors upwards; the minimum of two
-# critics cancels part of that. The mean of the two cancels less. **Prediction:** the critic overestimates more than the
-# healthy one. The dashboard's bias reads the minimum of the twins, as a healthy target does; this learner's own target
+# critics cancels part of that. The mean of the two cancels less. **Prediction:** the critic sits higher above the soft
+# return than the healthy one (or less far below it). The dashboard's bias reads the minimum of the twins, as a healthy target does; this learner's own target
 # takes their mean, which sits higher still, so the bias understates the bug.
 #
 # **If you see** the critic sit above the soft return by more than a healthy critic does, over several seeds (a hint),
@@ -539,19 +544,25 @@ for arm in ("healthy", "mean-of-twins"):
 #
 # The runs bear this out, and the measured entropy sinks further than $\sigma = e^2$ alone explains: to about $-70$
 # nats. Nothing holds the mean back. The learner's $\log\pi$ no longer depends on it, and the critic's gradient through
-# a saturated $\tanh$ vanishes. So the mean drifts far past the edge, and the samples pile up at $\pm 1$, where the
+# a saturated $\tanh$ is tiny. Adam scales even a tiny gradient to a step of about its learning rate, so the mean
+# wanders, and nothing brings it back. So it drifts far past the edge, and the samples pile up at $\pm 1$, where the
 # density of $\tilde a$ is very high and $-\log\pi$ very low. The next cell measures the entropy at the clamp's
 # $\sigma$ for a few means: the mean has to sit tens of units past the edge to reach $-70$.
 #
-# The critic, trained with the learner's entropy bonus, values every state far above the soft return the dashboard
-# computes with the book's: late, the bias reads about 250 (Table 9.3 prints it). A raised bias here is not the
-# target network's bug; the entropy gap tells them apart.
+# The critic learns the learner's entropy bonus; the soft return adds the book's, which is far lower. So the bias is
+# large: late, it reads 244 to 260 (the cell prints it), and it falls as the temperature does. A raised bias here is
+# not the target network's bug; the entropy gap tells them apart.
 #
 # **If you see** the learner's entropy far above the measured one, actions at the edge of the box and the log-std at
 # its clamp, **suspect** the log-probability: its tanh correction is missing (or wrong).
 
 # %%
-show("pendulum", pendulum, ["return", "alpha", "entropy", "saturated", "log_std"], "no-tanh-correction")
+show("pendulum", pendulum, ["return", "alpha", "entropy", "saturated", "log_std", "bias"], "no-tanh-correction")
+if "no-tanh-correction" in pendulum:
+    tanh_bias = gallery.late(pendulum["no-tanh-correction"], "bias", "Pendulum-v1")
+    print(f"late bias {gallery.spread(tanh_bias)}")
+    if BOOK_RESULTS:  # "244 to 260"
+        assert (round(min(tanh_bias.values())), round(max(tanh_bias.values()))) == (244, 260)
 eps = torch.randn(100_000, 1, generator=torch.Generator().manual_seed(0))
 for mean_u in (0.0, 10.0, 20.0, 35.0):  # the book's entropy of the tanh-Gaussian at the clamp's sigma = e^2
     _, log_pi = squashed_sample(torch.full_like(eps, mean_u), torch.full_like(eps, LOG_STD_MAX), torch.ones(1),
@@ -559,8 +570,8 @@ for mean_u in (0.0, 10.0, 20.0, 35.0):  # the book's entropy of the tanh-Gaussia
     print(f"mean {mean_u:>4.0f} (the box's edge is at |u| = 2.6), sigma = e^2: entropy {-log_pi.mean().item():6.1f} nats")
 
 # %% [markdown]
-# **Figure 9.6.** `no-tanh-correction`: look for the dashed learner's entropy far above the solid measured one, and for
-# high saturated and clamp shares.
+# **Figure 9.6.** `no-tanh-correction`: look for the dashed learner's entropy far above the solid measured one, for
+# high saturated and clamp shares, and for a bias in the hundreds.
 
 # %% [markdown]
 # ### `log-pi-in-env-units`: $\log\pi$ in the environment's units
@@ -573,9 +584,12 @@ for mean_u in (0.0, 10.0, 20.0, 35.0):  # the book's entropy of the tanh-Gaussia
 # the bug changes nothing: $\log 1 = 0$, bit for bit.
 #
 # The critic learns the learner's entropy bonus, $\alpha\log 2$ more at every step than the book's. Summed over the
-# steps after the first, that lifts every value above the soft return the dashboard computes by
-# $\alpha\log 2\,\gamma/(1-\gamma)$: about 11.6 at this arm's late $\alpha \approx 0.17$. So this bug raises the bias
-# too, more than `mean-of-twins` does; the cell prints both.
+# steps after the first, a critic that had converged would sit above the soft return by
+# $\alpha\log 2\,\gamma/(1-\gamma)$: about 11.6 at this arm's late $\alpha \approx 0.17$. This one has not
+# converged: a constant offset reaches the values only as fast as the slow target network carries it, in about
+# $1/(\tau(1-\gamma)) = 20{,}000$ updates, longer than the run. So the measured lift, about 10 over the healthy bias,
+# is on its way to the prediction, still climbing late. Either way this bug raises the bias, more than `mean-of-twins`
+# does (the cell prints it).
 #
 # **If you see** the learner's entropy and the measured one a constant apart, **suspect** the units of $\log\pi$: the
 # constant is $\sum_i \log h_i$ of the box. Table 9.3 gives the gap with the window's lag taken out.
@@ -590,9 +604,10 @@ if "log-pi-in-env-units" in pendulum and "healthy" in pendulum:
     shift = {seed: a * math.log(2) * gamma / (1 - gamma) for seed, a in env_units["alpha_used"].items()}
     print(f"late bias {gallery.spread(env_units['bias'])} against the healthy {gallery.spread(healthy_bias)}; "
           f"predicted shift alpha log 2 gamma / (1 - gamma) = {gallery.spread(shift)}")
-    if BOOK_RESULTS:  # the bias lifted by about the predicted shift, beyond every healthy seed
+    if BOOK_RESULTS:  # the bias lifted beyond every healthy seed, by "about 10", short of the converged 11.6
         lift = min(env_units["bias"].values()) - max(healthy_bias.values())
-        assert 0.5 * min(shift.values()) < lift < 1.5 * max(shift.values())
+        median_lift = float(np.median(list(env_units["bias"].values())) - np.median(list(healthy_bias.values())))
+        assert lift > 5 and 9 < median_lift < min(shift.values())
 
 # %% [markdown]
 # **Figure 9.7.** `log-pi-in-env-units`: look for the dashed learner's entropy about 0.69 above the solid measured one
@@ -619,8 +634,8 @@ if "log-pi-in-env-units" in pendulum and "healthy" in pendulum:
 # $-\alpha\,(\log\pi + \bar{\mathcal H})$ in $\alpha$. Each has the gradient $-(\log\pi + \bar{\mathcal H})$ with
 # respect to its own parameter. So the optimiser takes the same steps as before. Adam moves the parameter by about its
 # learning rate each time, but the parameter is now read as $\alpha$ itself, not as $\log\alpha$. The temperature
-# settles where the entropy meets its target. That is near where the healthy run's is heading (the agent's $\alpha$
-# is 0.17 to 0.20 at 15k, still falling). And the return is about as good as the healthy one's (Figure 9.2).
+# settles where the entropy meets its target. That is near where the healthy run's is heading (the healthy agent's
+# $\alpha$ is 0.17 to 0.20 at 15k, still falling). And the return is about as good as the healthy one's (Figure 9.2).
 #
 # What the dashboard does show is the mismatch. The agent reports its temperature as $e^{\log\alpha}$, which climbs
 # above 1. The updates use $\log\alpha$, about a seventh of that. And the first updates use a temperature near 0, where
@@ -669,9 +684,10 @@ if not QUICK:  # "a few dozen updates"
 # then grows without bound. The temperature loss's gradient never changes sign, so under Adam $\log\alpha$ climbs by
 # about the learning rate $\lambda = 3\cdot10^{-4}$ at every update, whatever the policy does.
 #
-# The critic falls behind too. Its entropy bonus grows with the temperature, faster than bootstrapping carries it
-# back through the states. So the critic sinks below the soft return, as `stale-next-action`'s does for another
-# reason, and its TD error runs about twice the healthy one's.
+# The critic falls behind too. The entropy stays above 0 here, so the bonus grows with the temperature, about 35% a
+# window. The soft return is computed at each window's temperature; the critic learns it through a slow target
+# network, so it lags. It sinks below the soft return, as `stale-next-action`'s does for another reason, and its TD
+# error runs about twice the healthy one's.
 #
 # **If you see** the temperature rise at every evaluation while the entropy stays below its target, **suspect** the
 # target entropy: it cannot be reached (check its sign, and its units). Here the dotted target line sits at $+1$, above
@@ -703,7 +719,7 @@ if "target-entropy-sign" in pendulum and "healthy" in pendulum:
 # **If you see** TD errors far above the scale of one step's reward (Pendulum's spans 16), **suspect** the reward
 # scale: with a learned temperature SAC adapts to it, but only slowly. Its temperature climbs too, as with an
 # unreachable target entropy (Figure 9.9). There the TD error is about twice the healthy one's, not hundreds of
-# times.
+# times. (Its bias means nothing: the critic learns values of $100\,r$, and the soft return adds up $r$.)
 
 # %%
 show("pendulum", pendulum, ["return", "alpha", "td_error", "gradients"], "reward-scale-100")
@@ -716,7 +732,7 @@ if "reward-scale-100" in pendulum and "healthy" in pendulum:
     at_end = gallery.final_values(pendulum["reward-scale-100"], "alpha", 15_000)
     print(f"the temperature at 15k: {gallery.spread(at_end)} (the healthy runs': "
           f"{gallery.spread(gallery.final_values(pendulum['healthy'], 'alpha', 15_000))})")
-    if BOOK_RESULTS and at_end:  # "over 200 times", "thousands of times", "still short of 18"
+    if BOOK_RESULTS and at_end:  # "over 200 times", "thousands of times", "still short of" 100 times the healthy one
         assert min(scaled["td_error"][0].values()) > 200 * max(scaled["td_error"][1].values())
         assert min(scaled["grad_critic"][0].values()) > 1_000 * max(scaled["grad_critic"][1].values())
         assert max(at_end.values()) < 100 * min(gallery.final_values(pendulum["healthy"], "alpha", 15_000).values())
@@ -730,12 +746,13 @@ if "reward-scale-100" in pendulum and "healthy" in pendulum:
 #
 # The mask uses `terminated or truncated`. Every Pendulum episode is cut at 200 steps, so one transition in 200 is
 # treated as a last step, and its target drops the future $\gamma V(s')$. Pendulum's rewards are negative, so "no
-# future" looks better than the real one. The critic cannot see the time, so it averages, and its values rise. How
-# much depends on what is dropped. While swing-ups still fail, $V(s')$ at the limit is hundreds below 0 (Figure 9.1's
-# first soft returns). Dropping it lifts the critic: most of its readings between 8k and 10k steps sit tens to
-# hundreds above the healthy one's (the cell prints them, beside `stale-next-action`'s, which swing as high). Once the pole is upright by step 200, with rewards near 0, the dropped future is
-# small, and late in the run the bias is back beside the healthy one. The critic cannot fit targets that jump at the
-# time limit, so its TD error runs above a healthy critic's, about twice it.
+# future" looks better than the real one. The critic cannot see the time, so it averages, and its values should rise.
+# How much depends on what is dropped. While swing-ups still fail, $V(s')$ at the limit is hundreds below 0 (Figure
+# 9.1's first soft returns); once the pole is upright by step 200, with rewards near 0, the dropped future is small.
+# The bias does not show the rise. In mid-run, every arm's bias swings by hundreds whenever the five sampled episodes
+# include a failed swing-up, and late, this one sits beside the healthy one. What does show is the fit: the critic
+# cannot fit targets that jump at the time limit, so its TD error runs about twice a healthy critic's. The return
+# climbs a little later too (Figure 9.2's one low seed).
 #
 # **If you see** a TD error about twice the healthy one, late, while the bias, the entropy and most returns look
 # healthy, **suspect** the mask at the time limit. The bias tells it from a stale next action, whose critic sinks tens
@@ -745,14 +762,13 @@ if "reward-scale-100" in pendulum and "healthy" in pendulum:
 show("pendulum", pendulum, ["return", "bias", "td_error", "entropy"], "truncation-as-termination")
 for arm in ("healthy", "truncation-as-termination", "stale-next-action"):
     if arm in pendulum:
-        mid = {seed: [round(r["bias"]) for r in sorted(pendulum[arm], key=lambda r: r["step"])
-                      if r["seed"] == seed and 8_000 <= r["step"] <= 10_000] for seed in gallery.seeds_in(pendulum[arm], 15_000)}
-        print(f"{arm}: bias at 8k, 9k, 10k by seed {mid}; late {gallery.spread(gallery.late(pendulum[arm], 'bias', 'Pendulum-v1'))}")
+        print(f"{arm}: late bias {gallery.spread(gallery.late(pendulum[arm], 'bias', 'Pendulum-v1'))}, late TD error "
+              f"{gallery.spread(gallery.late(pendulum[arm], 'td_error', 'Pendulum-v1'))}")
 
 # %% [markdown]
 # **Figure 9.11.** `truncation-as-termination`: look for a TD error that climbs to about twice the gray one, with
-# the entropy close to the healthy one, and a bias raised in mid-run and back beside the gray one late. Unlike
-# `stale-next-action` (Figure 9.4), the bias does not sink.
+# the entropy and, late, the bias close to the healthy ones. Unlike `stale-next-action` (Figure 9.4), the bias does
+# not sink.
 
 # %% [markdown]
 # ### On a robot: Hopper
@@ -767,13 +783,14 @@ for arm in ("healthy", "truncation-as-termination", "stale-next-action"):
 # * `no-tanh-correction`, in three dimensions.
 # * `mean-of-twins`, where chapter 6 measured a single critic's overestimation on this robot.
 #
-# **If you see** the critic above the soft return on a task with terminations, and the robot not learning to stay up,
-# **suspect** the termination mask.
+# **If you see** the critic above the soft return on a task with terminations, a TD error below a healthy run's, and
+# the robot not learning to stay up, **suspect** the termination mask. (The TD error is how the runs below tell it from
+# the mean of the twins, which lifts the critic too.)
 
 # %%
-hopper_bugs, hopper_panels = ["no-termination-mask", "no-tanh-correction", "mean-of-twins"], ["return", "bias",
-                                                                                          "entropy", "saturated"]
-fig, axes = plt.subplots(len(hopper_bugs), len(hopper_panels), figsize=(15, 2.9 * len(hopper_bugs)), squeeze=False)
+hopper_bugs = ["no-termination-mask", "no-tanh-correction", "mean-of-twins"]
+hopper_panels = ["return", "bias", "td_error", "alpha", "entropy", "saturated"]
+fig, axes = plt.subplots(len(hopper_bugs), len(hopper_panels), figsize=(19, 2.9 * len(hopper_bugs)), squeeze=False)
 for row, bug in zip(axes, hopper_bugs):
     present = {arm: hopper[arm] for arm in ("healthy", bug) if arm in hopper}
     if present:
@@ -785,7 +802,7 @@ for row, bug in zip(axes, hopper_bugs):
     print(f"{bug}: {'in' if bug in hopper else 'not committed yet'}; healthy: {'in' if 'healthy' in hopper else 'not yet'}")
 plt.show()
 hopper_columns = {"return": ("return_mean", 0), "bias": ("bias", 1), "TD error": ("td_error", 2),
-                  "temperature used": ("alpha_used", 5), "saturated": ("saturated", 2)}
+                  "temperature used": ("alpha_used", ".2g"), "saturated": ("saturated", 2)}
 finished_hopper = {arm: [r for r in hopper.get(arm, []) if int(r["seed"]) in gallery.seeds_in(hopper[arm], 50_000)]
             for arm in ["healthy", *hopper_bugs]}
 hopper_late = {arm: {name: gallery.late(rows, column, "Hopper-v5") for name, (column, _) in hopper_columns.items()}
@@ -801,14 +818,16 @@ if BOOK_RESULTS and len(hopper_late) == 1 + len(hopper_bugs):  # the sentences u
     assert min(mask_late["bias"].values()) > max(healthy_late["bias"].values())
     assert max(mask_late["return"].values()) < min(healthy_late["return"].values())
     assert max(mask_late["TD error"].values()) < min(healthy_late["TD error"].values())  # "below the healthy one's"
-    assert all(3e-5 < v < 5e-5 for v in tanh_late["temperature used"].values())  # "about 4e-5": no bonus, no lift
+    assert all(v < 1e-4 for v in tanh_late["temperature used"].values())  # "below 1e-4": no bonus, no lift
+    assert all(abs(v) < 15 for v in tanh_late["bias"].values())  # "back near 0 (-11 to +4)"
+    assert sorted(round(v) for v in tanh_late["return"].values()) == [217, 220, 821]  # "near 220 ... late 821"
+    assert min(twins_late["TD error"].values()) > max(healthy_late["TD error"].values())  # the twins' TD error above
     tanh_learner = gallery.late(finished_hopper["no-tanh-correction"], "entropy_learner", "Hopper-v5")
     first_lift = {seed: next(r["bias"] for r in sorted(finished_hopper["no-tanh-correction"], key=lambda r: r["step"])
                              if r["seed"] == seed and math.isfinite(r["alpha_used"]))
                   for seed in gallery.seeds_in(finished_hopper["no-tanh-correction"], 50_000)}
     assert min(first_lift.values()) > 1_000  # "lifted by thousands early": the first window with updates
     assert all(abs(v - 3 * (0.5 * math.log(2 * math.pi * math.e) + LOG_STD_MAX)) < 0.05 for v in tanh_learner.values())
-    assert max(tanh_late["bias"].values()) < max(healthy_late["bias"].values())
     assert min(twins_late["bias"].values()) > 5 * max(healthy_late["bias"].values())  # "plain"
     stated = {("healthy", "bias"): (6, 15), ("healthy", "return"): (334, 468),
               ("no-termination-mask", "bias"): (105, 984), ("no-termination-mask", "return"): (4, 196),
@@ -822,23 +841,32 @@ if BOOK_RESULTS and len(hopper_late) == 1 + len(hopper_bugs):  # the sentences u
 
 # %% [markdown]
 # **Figure 9.12.** Hopper-v5: each of the three bugs (colour) against the healthy runs (gray), one row each. Look for
-# a bias above the gray one (first and third rows), and the entropy gap and saturation of Figure 9.6 (second row). The
-# table gives each arm's late readings: the median over seeds, worst to best.
+# a bias above the gray one (first and third rows), with a TD error below the gray one (first row) or above it
+# (third); and for the entropy gap and saturation of Figure 9.6 (second row), whose bias reads thousands early while
+# the temperature is still large. The table gives each arm's late readings: each seed's median over 30k to 50k steps,
+# then the median over seeds, with the worst and best seed.
 #
-# What the robot shows, bug by bug:
+# The healthy runs are the baseline: late returns of 334 to 468 (still climbing at 50k), a bias of +6 to +15, a TD
+# error near 2, 6 to 8% of actions at the edge, both entropies at the target $-3$, and a replay ratio of 1. What the
+# robot shows, bug by bug:
 #
 # * `no-termination-mask` does what the argument said. The critic sits far above the soft return (late bias
 #   105 to 984, against the healthy 6 to 15), and the robot learns little (late return 4 to 196, against
 #   334 to 468). Its TD error is *below* the healthy one's, as `frozen-target`'s is. A large bias beside a small TD
-#   error says that the critic fits its target well, and the target is wrong.
+#   error says that the critic fits its target well, and the target is wrong. One seed (1) collapses at 25k: from then
+#   on the robot falls at once, its critic climbs to about 1,300, and its temperature climbs at every evaluation, from
+#   0.04 to 0.85. A run broken that badly shows more than its own bug's signature.
 # * `no-tanh-correction` shows its entropy gap, hundreds of nats here (276 to 375), with 96 to 98% of the actions at
-#   the edge. The learner's entropy sits at $3 \times 3.42 = 10.3$, the clamp's peak in three dimensions. The critic
-#   is lifted by thousands early, while the temperature is still large, and not at all late. By then the temperature
-#   has fallen to about $4\cdot10^{-5}$, so the entropy bonus vanishes, and the lift with it: the lift is the
-#   temperature times the gap. The return does not give the bug away either.
+#   the edge. The learner's entropy sits at $3 \times 3.42 = 10.3$, the clamp's peak in three dimensions. Early, while
+#   the temperature is still large, the bias reads thousands: the soft return adds the book's entropy bonus, and the
+#   book's entropy of these saturated actions is hundreds of nats below zero. Late, the temperature has fallen below
+#   $10^{-4}$, the bonus vanishes from both sides, and the bias is back near 0 (−11 to +4). The gap between critic and
+#   soft return is the temperature times the entropy gap, summed over the discounted future. The return is split:
+#   two seeds stay near 220 all run, below every healthy seed, and the third ends above them all (late 821).
 # * `mean-of-twins`, the faintest mark on Pendulum, is plain on Hopper: a late bias of 95 to 128, against the healthy
-#   6 to 15. That is close to what chapter 6 measured for a single critic on this robot (late means of 111 to 175
-#   at 100k steps). Chapter 4's toy model says why the mean fails where the minimum holds: the actor climbs the
+#   6 to 15. That is close to what chapter 6 measured for a single critic on this robot (late means of 111 to 175 over
+#   80k to 100k steps). Its TD error runs about twice the healthy one's, where the mask's runs below it, and its
+#   return is healthy. Chapter 4's toy model says why the mean fails where the minimum holds: the actor climbs the
 #   critics' errors, and the mean of two keeps more of them.
 
 # %% [markdown]
@@ -846,7 +874,7 @@ if BOOK_RESULTS and len(hopper_late) == 1 + len(hopper_bugs):  # the sentences u
 #
 # Each sentence above that names a reading is a claim about the committed runs. The cell measures it on every finished
 # seed: the seed's median over the late window, from 10k of 15k steps on Pendulum (the last third) and from 30k of 50k
-# on Hopper (the last 40%). It asserts the mechanical signatures and prints the others.
+# on Hopper (the last 40%). It asserts the signatures a planted line forces and prints the others as observations.
 
 # %%
 signatures = {"Pendulum-v1": gallery.signature_rows(pendulum, "Pendulum-v1", 15_000),
@@ -867,7 +895,9 @@ for env_id, rows in signatures.items():
 
 # %% [markdown]
 # **Table 9.3.** Each signature, on Pendulum and on Hopper: the median over seeds, with the range from the worst to the
-# best, and how it is checked.
+# best, and how it is checked. "Asserted" marks a signature the planted line forces, checked on the book's results;
+# "observed, p" one the runs show, with its one-sided rank test's $p$ (0.05 is the smallest three seeds a side can
+# give: every bug seed beyond every healthy seed; the Reproducibility notes say more).
 
 # %% [markdown]
 # ## The symptom table
@@ -877,9 +907,9 @@ for env_id, rows in signatures.items():
 #
 # | symptom | look at | likely causes | in the gallery | explained in |
 # |---|---|---|---|---|
-# | late in a run: return flat, critic far **above** the soft return (Pendulum: by 100 more than a healthy critic); with a frozen target, the TD error far below a healthy one's | critic, TD error, entropy gap | target critics not updated, or never synced; a bootstrap through terminal states; a $\log\pi$ bug (then the entropies disagree too) | `frozen-target`, `no-termination-mask` (Hopper), `no-tanh-correction` | [chapter 4](04_continuous_sac.py), eq. (polyak) and (soft-q-target) |
+# | late in a run: critic far **above** the soft return (Pendulum: by 100 more than a healthy critic); with a wrong target, the return flat and the TD error below a healthy one's | critic, TD error, entropy gap | target critics not updated, or never synced; a bootstrap through terminal states; a $\log\pi$ bug while the temperature is large (then the entropies disagree too) | `frozen-target`, `no-termination-mask` (Hopper), `no-tanh-correction` (Pendulum) | [chapter 4](04_continuous_sac.py), eq. (polyak) and (soft-q-target) |
 # | critic **below** the soft return of the running policy, and sinking, with the temperature steady | critic, TD error, temperature | the next action from a stale or target policy; a bug in the target's $\log\pi$ (a climbing temperature sinks it too) | `stale-next-action` | [chapter 4](04_continuous_sac.py), eq. (soft-q-target) |
-# | critic further above the soft return than a healthy critic, and no entropy gap (on Pendulum a hint over several seeds; on Hopper about tenfold) | critic, entropy | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
+# | critic further above the soft return than a healthy critic, no entropy gap, the TD error above a healthy one's and the return healthy (on Pendulum a hint over several seeds; on Hopper about tenfold) | critic, entropy, TD error | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
 # | learner's entropy far above the measured one; actions at the edge | entropy, saturated, log-std | no tanh correction; clipping instead of squashing | `no-tanh-correction` | [chapter 4](04_continuous_sac.py), eq. (tanh-log-prob) |
 # | learner's and measured entropy a constant apart; the critic a little above the soft return | entropy, bias | $\log\pi$ in environment units on a box that is not $[-1, 1]$ | `log-pi-in-env-units` | [chapter 4](04_continuous_sac.py), "Which units" |
 # | the temperature the updates use several times smaller than the one the agent reports, or starting near 0 (or below zero) | temperature, both readings | $\log\alpha$ used as $\alpha$ (or $\alpha$ optimised directly) | `alpha-without-exp` | [chapter 3](03_temperature_as_dual_variable.py), Experiment 6 |
@@ -910,9 +940,10 @@ for env_id, rows in signatures.items():
 #   agent reports, and starting near 0: $\log\alpha$ used as $\alpha$. Its dip below zero lasts a few dozen updates,
 #   and then the loss pulls it back. Rising at every evaluation, with the entropy below its target: a target that
 #   cannot be reached.
-# * **Late in a run, the critic's error points at the cause.** Far above the return beside a tiny TD error: a target
-#   that does not move. Above, with the entropies apart: a wrong $\log\pi$. Below, and sinking, with the temperature
-#   steady: a target that values another policy. Early on, a healthy critic sits above too.
+# * **Late in a run, the critic's error points at the cause.** Far above the return beside a small TD error: a target
+#   that is wrong (one that does not move, or does not stop at falls). Above, with the entropies apart: a wrong
+#   $\log\pi$, while the temperature is large. Below, and sinking, with the temperature steady: a target that values
+#   another policy. Early on, a healthy critic sits above too.
 # * **Some bugs are faint on one task and plain on another.** The mean of the twins moves Pendulum's bias by a few
 #   units (Figure 9.5), and Hopper's about tenfold (Figure 9.12). Truncation treated as termination shows only as a TD
 #   error about twice the healthy one (Figure 9.11), which other causes share. A unit test, not a dashboard, is what
@@ -925,10 +956,12 @@ for env_id, rows in signatures.items():
 #
 # * `mystery_run`: the run plan's `ch09-mystery` is SAC on Pendulum-v1 with one of the gallery's bugs planted, on a
 #   seed the gallery did not use. Its dashboard is below, beside the healthy runs. Read it panel by panel against the
-#   symptom table, and return the bug's name as a string, one of `softac.lab.bugs.BUGS` (e.g. `"mean-of-twins"`).
+#   symptom table, and return the bug's name as a string, one of `softac.lab.bugs.BUGS` (e.g. `"mean-of-twins"`). A
+#   reading that a planted line forces (Table 9.3's asserted rows) outranks a faint one.
 # * `update`: a colleague's copy of `SAC.update` with two wrong lines, each a bug of the gallery or a close cousin.
 #   Fix both, then set `FIXED = True`: that tells the grader to compare your update with `SAC.update` on one step.
-# * `saturated_share`: the dashboard's eq. (saturated-share), by hand, for arrays of shape `(B, A)`.
+# * `saturated_share`: the dashboard's eq. (saturated-share), by hand, from the actor's mean and log-std and the noise
+#   $\varepsilon$, each an array of shape `(B, A)`.
 #
 # Grade them with `softac grade ch09`.
 
@@ -1016,7 +1049,7 @@ if mystery and "healthy" in pendulum:
 # by `softac runs work --only` with a private `SOFTAC_RUNS` folder, the other runs by the book's queue; the metadata
 # above says which machine made each.
 #
-# **The mystery run.** `ch09-mystery` plants a bug whose signature is mechanical, so that the exercise can be solved
+# **The mystery run.** `ch09-mystery` plants a bug chosen so that the exercise can be solved
 # on any seed. The plan first planted one whose signature is as noisy as the seeds; it was changed before any step of
 # the run had trained. The cell above checks the run against its bug's signatures without naming the bug.
 #

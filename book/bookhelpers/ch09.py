@@ -74,12 +74,13 @@ def late(rows: list[dict], column: str, env_id: str, reduce=np.nanmedian) -> dic
     return out
 
 
-def spread(values: dict[int, float], digits: int = 2) -> str:
-    """"0.69 (0.66 to 0.71)": the median over seeds and the range; one seed: its value."""
+def spread(values: dict[int, float], digits: int | str = 2) -> str:
+    """"0.69 (0.66 to 0.71)": the median over seeds and the range; one seed: its value. ``digits``: decimals, or a
+    format spec such as ".2g" for numbers that span powers of ten."""
     if not values:
         return "-"
     v = np.array(list(values.values()))
-    fmt = f"{{:,.{digits}f}}"
+    fmt = f"{{:{digits}}}" if isinstance(digits, str) else f"{{:,.{digits}f}}"
     if len(v) == 1:
         return fmt.format(v[0])
     return f"{fmt.format(np.median(v))} ({fmt.format(v.min())} to {fmt.format(v.max())})"
@@ -151,10 +152,10 @@ class Signature:
     gives seed -> the number the sentence is about; ``holds(bug_values, healthy_values)`` says whether it holds for
     every committed seed of the bug against every committed seed of the healthy arm.
 
-    ``asserted``: the reading is a mechanical effect of the planted line, many times what the seeds vary by (a
-    temperature below zero, an entropy gap of log 2), and the chapter asserts it on the book's results. Otherwise the
-    reading is as noisy as the seeds (a critic's bias, a TD error), and the chapter prints it as an observation with
-    its one-sided rank p against the healthy arm, on the side ``direction`` says."""
+    ``asserted``: the planted line forces the reading on every seed (an entropy gap of log 2, a temperature that
+    climbs at every evaluation), and the chapter asserts it on the book's results. Otherwise the runs show it without
+    the line forcing it (a critic's bias, a TD error), and the chapter prints it as an observation with its one-sided
+    rank p against the healthy arm, on the side ``direction`` says: a measure of separation, not a declared test."""
 
     bug: str
     sentence: str
@@ -250,7 +251,7 @@ def _log_2_beyond_healthy(bug, healthy):
 
 
 SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
-    # asserted: mechanical effects, many times the seed noise
+    # asserted: what the planted line forces on every seed
     Signature("log-pi-in-env-units",
               "the learner's entropy sits log 2 = 0.69 nats above the measured one, beyond the healthy gap (within "
               "a quarter nat)", "learner's minus measured entropy, lag-free, late (nats)", late_entropy_gap,
@@ -285,7 +286,7 @@ SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
     Signature("target-entropy-sign", "the learner's entropy stays below its target",
               "the learner's entropy minus its target, at its highest", _highest_entropy_over_target,
               _every(lambda v: v < 0), asserted=True),
-    # descriptive: as noisy as the seeds, an observation with its rank p
+    # observed: what the runs show without the line forcing it, with its rank p
     Signature("no-tanh-correction", "most actions sit at the box's edge",
               "share of actions with |tanh u| > 0.99, late", _column("saturated"),
               lambda bug, healthy: _above_all()(bug, healthy) and min(bug.values()) > 0.5, asserted=False),
@@ -306,9 +307,10 @@ SIGNATURES: dict[str, list[Signature]] = {"Pendulum-v1": [
     Signature("no-tanh-correction",
               "the learner's entropy sits above the measured one: more than 1.5 nats beyond the healthy gap",
               "learner's minus measured entropy, lag-free, late (nats)", late_entropy_gap, _above_all(NO_TANH_GAP),
-              asserted=False),
-    Signature("no-tanh-correction", "more actions sit at the box's edge than in the healthy run",
-              "share of actions with |tanh u| > 0.99, late", _column("saturated"), _above_all(), asserted=False),
+              asserted=True),
+    Signature("no-tanh-correction", "most actions sit at the box's edge",
+              "share of actions with |tanh u| > 0.99, late", _column("saturated"),
+              lambda bug, healthy: _above_all()(bug, healthy) and min(bug.values()) > 0.5, asserted=False),
     Signature("mean-of-twins", "the critic overestimates more than the healthy critic does", "bias, late",
               _column("bias"), _above_all(), asserted=False),
 ]}
