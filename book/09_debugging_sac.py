@@ -400,7 +400,7 @@ if not healthy_seeds:
 # and gradient panels have log axes. The temperature panel shows the window's lag too: while the temperature falls,
 # the solid line (the window's average) sits above the dashed one (read at its end). Late in the run the soft return
 # can sit above 0 although every reward is negative: it adds the entropy bonus along the sampled episodes, which at 9k
-# adds 10 to 17 (the CSV's soft and plain returns differ by it). The probe batch's entropy is negative then; the
+# adds 15 to 17 (the CSV's soft and plain returns differ by it). The probe batch's entropy is negative then; the
 # episodes' states are not the buffer's.
 
 # %% [markdown]
@@ -585,11 +585,12 @@ for mean_u in (0.0, 10.0, 20.0, 35.0):  # the book's entropy of the tanh-Gaussia
 #
 # The critic learns the learner's entropy bonus, $\alpha\log 2$ more at every step than the book's. Summed over the
 # steps after the first, a critic that had converged would sit above the soft return by
-# $\alpha\log 2\,\gamma/(1-\gamma)$: about 11.6 at this arm's late $\alpha \approx 0.17$. This one has not
-# converged: a constant offset reaches the values only as fast as the slow target network carries it, in about
-# $1/(\tau(1-\gamma)) = 20{,}000$ updates, longer than the run. So the measured lift, about 10 over the healthy bias,
-# is on its way to the prediction, still climbing late. Either way this bug raises the bias, more than `mean-of-twins`
-# does (the cell prints it).
+# $\alpha\log 2\,\gamma/(1-\gamma)$. That offset falls with the temperature: from 21 at 10k to 7 at 15k, and 11.6
+# at this arm's late median $\alpha \approx 0.17$. The critic has not converged to it. An offset reaches the values
+# only as fast as the slow target network carries it, in about $1/(\tau(1-\gamma)) = 20{,}000$ updates, longer than
+# the run. So the measured lift, about 10 over the healthy bias, is a lagged average of that falling offset, not the
+# offset itself. Either way this bug raises the bias, more than `mean-of-twins` does (the cell prints this arm's;
+# Figure 9.5's cell prints the twins').
 #
 # **If you see** the learner's entropy and the measured one a constant apart, **suspect** the units of $\log\pi$: the
 # constant is $\sum_i \log h_i$ of the box. Table 9.3 gives the gap with the window's lag taken out.
@@ -604,7 +605,7 @@ if "log-pi-in-env-units" in pendulum and "healthy" in pendulum:
     shift = {seed: a * math.log(2) * gamma / (1 - gamma) for seed, a in env_units["alpha_used"].items()}
     print(f"late bias {gallery.spread(env_units['bias'])} against the healthy {gallery.spread(healthy_bias)}; "
           f"predicted shift alpha log 2 gamma / (1 - gamma) = {gallery.spread(shift)}")
-    if BOOK_RESULTS:  # the bias lifted beyond every healthy seed, by "about 10", short of the converged 11.6
+    if BOOK_RESULTS:  # the bias lifted beyond every healthy seed, by "about 10", below the late-median offset 11.6
         lift = min(env_units["bias"].values()) - max(healthy_bias.values())
         median_lift = float(np.median(list(env_units["bias"].values())) - np.median(list(healthy_bias.values())))
         assert lift > 5 and 9 < median_lift < min(shift.values())
@@ -749,10 +750,11 @@ if "reward-scale-100" in pendulum and "healthy" in pendulum:
 # future" looks better than the real one. The critic cannot see the time, so it averages, and its values should rise.
 # How much depends on what is dropped. While swing-ups still fail, $V(s')$ at the limit is hundreds below 0 (Figure
 # 9.1's first soft returns); once the pole is upright by step 200, with rewards near 0, the dropped future is small.
-# The bias does not show the rise. In mid-run, every arm's bias swings by hundreds whenever the five sampled episodes
-# include a failed swing-up, and late, this one sits beside the healthy one. What does show is the fit: the critic
+# The bias does not show the rise. In mid-run, every bug arm's bias swings by hundreds whenever the five sampled
+# episodes include a failed swing-up (the healthy runs' sampled episodes after 7k never fail that badly), and late,
+# this one sits beside the healthy one. What does show is the fit: the critic
 # cannot fit targets that jump at the time limit, so its TD error runs about twice a healthy critic's. The return
-# climbs a little later too (Figure 9.2's one low seed).
+# falls back in mid-run on two seeds (Figure 9.11), and one seed is low at 15k (Figure 9.2).
 #
 # **If you see** a TD error about twice the healthy one, late, while the bias, the entropy and most returns look
 # healthy, **suspect** the mask at the time limit. The bias tells it from a stale next action, whose critic sinks tens
@@ -826,12 +828,12 @@ if BOOK_RESULTS and len(hopper_late) == 1 + len(hopper_bugs):  # the sentences u
     first_lift = {seed: next(r["bias"] for r in sorted(finished_hopper["no-tanh-correction"], key=lambda r: r["step"])
                              if r["seed"] == seed and math.isfinite(r["alpha_used"]))
                   for seed in gallery.seeds_in(finished_hopper["no-tanh-correction"], 50_000)}
-    assert min(first_lift.values()) > 1_000  # "lifted by thousands early": the first window with updates
+    assert min(first_lift.values()) > 1_000  # "the bias reads thousands" early: the first window with updates
     assert all(abs(v - 3 * (0.5 * math.log(2 * math.pi * math.e) + LOG_STD_MAX)) < 0.05 for v in tanh_learner.values())
     assert min(twins_late["bias"].values()) > 5 * max(healthy_late["bias"].values())  # "plain"
     stated = {("healthy", "bias"): (6, 15), ("healthy", "return"): (334, 468),
               ("no-termination-mask", "bias"): (105, 984), ("no-termination-mask", "return"): (4, 196),
-              ("mean-of-twins", "bias"): (95, 128)}
+              ("mean-of-twins", "bias"): (95, 128), ("no-tanh-correction", "bias"): (-11, 4)}
     for (arm, name), (low, high) in stated.items():  # the ranges the sentences give
         assert (round(min(hopper_late[arm][name].values())), round(max(hopper_late[arm][name].values()))) == (low, high)
     tanh_gap = gallery.late_entropy_gap(finished_hopper["no-tanh-correction"], "Hopper-v5")
@@ -854,18 +856,19 @@ if BOOK_RESULTS and len(hopper_late) == 1 + len(hopper_bugs):  # the sentences u
 #   105 to 984, against the healthy 6 to 15), and the robot learns little (late return 4 to 196, against
 #   334 to 468). Its TD error is *below* the healthy one's, as `frozen-target`'s is. A large bias beside a small TD
 #   error says that the critic fits its target well, and the target is wrong. One seed (1) collapses at 25k: from then
-#   on the robot falls at once, its critic climbs to about 1,300, and its temperature climbs at every evaluation, from
-#   0.04 to 0.85. A run broken that badly shows more than its own bug's signature.
+#   on the robot falls at once, its critic climbs to about 1,300, and its temperature climbs at every evaluation to
+#   47.5k, from 0.04 to 0.85 (0.72 at 50k). A run broken that badly shows more than its own bug's signature.
 # * `no-tanh-correction` shows its entropy gap, hundreds of nats here (276 to 375), with 96 to 98% of the actions at
 #   the edge. The learner's entropy sits at $3 \times 3.42 = 10.3$, the clamp's peak in three dimensions. Early, while
 #   the temperature is still large, the bias reads thousands: the soft return adds the book's entropy bonus, and the
 #   book's entropy of these saturated actions is hundreds of nats below zero. Late, the temperature has fallen below
 #   $10^{-4}$, the bonus vanishes from both sides, and the bias is back near 0 (−11 to +4). The gap between critic and
 #   soft return is the temperature times the entropy gap, summed over the discounted future. The return is split:
-#   two seeds stay near 220 all run, below every healthy seed, and the third ends above them all (late 821).
+#   two seeds stay near 220 from 12.5k on, below every healthy seed, and the third's late median, 821, is above every
+#   healthy seed's.
 # * `mean-of-twins`, the faintest mark on Pendulum, is plain on Hopper: a late bias of 95 to 128, against the healthy
-#   6 to 15. That is close to what chapter 6 measured for a single critic on this robot (late means of 111 to 175 over
-#   80k to 100k steps). Its TD error runs about twice the healthy one's, where the mask's runs below it, and its
+#   6 to 15. That is close to what chapter 6 measured for a single critic on this robot (late means of 111.5 to
+#   174.5 over 80k to 100k steps). Its TD error runs about twice the healthy one's, where the mask's runs below it, and its
 #   return is healthy. Chapter 4's toy model says why the mean fails where the minimum holds: the actor climbs the
 #   critics' errors, and the mean of two keeps more of them.
 
@@ -909,7 +912,7 @@ for env_id, rows in signatures.items():
 # |---|---|---|---|---|
 # | late in a run: critic far **above** the soft return (Pendulum: by 100 more than a healthy critic); with a wrong target, the return flat and the TD error below a healthy one's | critic, TD error, entropy gap | target critics not updated, or never synced; a bootstrap through terminal states; a $\log\pi$ bug while the temperature is large (then the entropies disagree too) | `frozen-target`, `no-termination-mask` (Hopper), `no-tanh-correction` (Pendulum) | [chapter 4](04_continuous_sac.py), eq. (polyak) and (soft-q-target) |
 # | critic **below** the soft return of the running policy, and sinking, with the temperature steady | critic, TD error, temperature | the next action from a stale or target policy; a bug in the target's $\log\pi$ (a climbing temperature sinks it too) | `stale-next-action` | [chapter 4](04_continuous_sac.py), eq. (soft-q-target) |
-# | critic further above the soft return than a healthy critic, no entropy gap, the TD error above a healthy one's and the return healthy (on Pendulum a hint over several seeds; on Hopper about tenfold) | critic, entropy, TD error | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
+# | critic further above the soft return than a healthy critic, no entropy gap, the TD error (on Hopper) above a healthy one's and the return healthy (on Pendulum a hint over several seeds; on Hopper about tenfold) | critic, entropy, TD error | the mean of the twins, or one critic | `mean-of-twins` | [chapter 6](06_baselines_and_ablations.py), the overestimation measured |
 # | learner's entropy far above the measured one; actions at the edge | entropy, saturated, log-std | no tanh correction; clipping instead of squashing | `no-tanh-correction` | [chapter 4](04_continuous_sac.py), eq. (tanh-log-prob) |
 # | learner's and measured entropy a constant apart; the critic a little above the soft return | entropy, bias | $\log\pi$ in environment units on a box that is not $[-1, 1]$ | `log-pi-in-env-units` | [chapter 4](04_continuous_sac.py), "Which units" |
 # | the temperature the updates use several times smaller than the one the agent reports, or starting near 0 (or below zero) | temperature, both readings | $\log\alpha$ used as $\alpha$ (or $\alpha$ optimised directly) | `alpha-without-exp` | [chapter 3](03_temperature_as_dual_variable.py), Experiment 6 |

@@ -154,7 +154,7 @@ class Signature:
 
     ``asserted``: the planted line forces the reading on every seed (an entropy gap of log 2, a temperature that
     climbs at every evaluation), and the chapter asserts it on the book's results. Otherwise the runs show it without
-    the line forcing it (a critic's bias, a TD error), and the chapter prints it as an observation with its one-sided
+    the line forcing it (mean-of-twins' bias, stale-next-action's TD error), and the chapter prints it as an observation with its one-sided
     rank p against the healthy arm, on the side ``direction`` says: a measure of separation, not a declared test."""
 
     bug: str
