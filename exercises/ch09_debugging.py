@@ -40,9 +40,10 @@ def update(agent, batch) -> dict:
     agent.actor_optimizer.step()
 
     temperature_loss = agent.temperature_loss(log_pi)
-    agent.alpha_optimizer.zero_grad(set_to_none=True)
-    temperature_loss.backward()
-    agent.alpha_optimizer.step()
+    if agent.config.learn_temperature:
+        agent.alpha_optimizer.zero_grad(set_to_none=True)
+        temperature_loss.backward()
+        agent.alpha_optimizer.step()
 
     polyak_update(agent.critic, agent.critic_target, agent.config.tau)
     return {"critic_loss": critic_loss.detach(), "alpha": alpha}

@@ -51,10 +51,11 @@ def check_mystery(mod):
     raise Mismatch("the name of one of the gallery's bugs", f"one of {', '.join(BUGS)}", got)
 
 
-def _agent_with_moved_targets(seed: int) -> SAC:
+def _agent_with_moved_targets(seed: int, learn_temperature: bool = True) -> SAC:
     """A small SAC on Pendulum's box [-2, 2], alpha 0.3, target critics that are not copies of the online ones."""
     agent = SAC(3, np.array([-2.0]), np.array([2.0]),
-                SACConfig(hidden=(16, 16), batch_size=8, buffer_size=100, init_alpha=0.3, fused_update=False),
+                SACConfig(hidden=(16, 16), batch_size=8, buffer_size=100, init_alpha=0.3, fused_update=False,
+                          learn_temperature=learn_temperature),
                 seed=seed)
     g = torch.Generator().manual_seed(seed + 1)
     with torch.no_grad():
@@ -75,21 +76,24 @@ def _batch(seed: int) -> Batch:
 def check_update(mod):
     if not getattr(mod, "FIXED", False):
         raise NotAttempted("set FIXED = True once you have fixed the colleague's update")
-    reference = _agent_with_moved_targets(seed=3)
-    yours = copy.deepcopy(reference)
-    batch = _batch(5)
-    torch.manual_seed(7)
-    expected = SAC.update(reference, batch)
-    torch.manual_seed(7)
-    got = mod.update(yours, batch)
-    expect_close("alpha, the temperature the step used (exp of log alpha)", got["alpha"], expected["alpha"], atol=1e-6)
-    expect_close("log alpha after the temperature step", yours.log_alpha.detach(), reference.log_alpha.detach(),
-                 atol=1e-6)
-    for part in ("critic_target", "critic", "actor"):
-        for (name, p), q in zip(getattr(yours, part).named_parameters(), getattr(reference, part).parameters()):
-            # one Adam step moves each weight by about the learning rate: a gradient that differs anywhere shows
-            expect_close(f"{part}.{name} after one step (Polyak: target <- (1 - tau) target + tau online)",
-                         p.detach(), q.detach(), atol=1e-6, rtol=1e-5)
+    for learn_temperature in (True, False):  # False: a fixed temperature (chapter 6) must not take a step
+        reference = _agent_with_moved_targets(seed=3, learn_temperature=learn_temperature)
+        yours = copy.deepcopy(reference)
+        batch = _batch(5)
+        torch.manual_seed(7)
+        expected = SAC.update(reference, batch)
+        torch.manual_seed(7)
+        got = mod.update(yours, batch)
+        setting = "" if learn_temperature else " (learn_temperature=False)"
+        expect_close(f"alpha, the temperature the step used (exp of log alpha){setting}", got["alpha"],
+                     expected["alpha"], atol=1e-6)
+        expect_close(f"log alpha after the temperature step{setting}", yours.log_alpha.detach(),
+                     reference.log_alpha.detach(), atol=1e-6)
+        for part in ("critic_target", "critic", "actor"):
+            for (name, p), q in zip(getattr(yours, part).named_parameters(), getattr(reference, part).parameters()):
+                # one Adam step moves each weight by about the learning rate: a gradient that differs anywhere shows
+                expect_close(f"{part}.{name} after one step (Polyak: target <- (1 - tau) target + tau online)"
+                             f"{setting}", p.detach(), q.detach(), atol=1e-6, rtol=1e-5)
 
 
 @exercise("ch09", "saturated_share")
