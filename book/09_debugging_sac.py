@@ -539,8 +539,8 @@ for arm in ("healthy", "mean-of-twins"):
 # with $|u|$: it is what tells the learner that a sample far past the box's edge is nearly deterministic. Without it,
 # widening the Gaussian raises the learner's entropy for free, while tanh squashes the wide samples onto the edge.
 # **Prediction:** the log-std can run to chapter 4's clamp, where the learner's entropy peaks at
-# $\tfrac12\log(2\pi e) + 2 = 3.42$, above the target, so the temperature falls all run. The measured entropy is far
-# lower. With $\sigma = e^2$, at least 72% of the samples saturate wherever the mean is (Experiment 1's sum, mean 0).
+# $\tfrac12\log(2\pi e) + 2 = 3.42$, above the target, so the temperature falls all run, by $\lambda$ at every update,
+# to a quarter of the healthy run's at 15k. The measured entropy is far lower. With $\sigma = e^2$, at least 72% of the samples saturate wherever the mean is (Experiment 1's sum, mean 0).
 #
 # The runs bear this out, and the measured entropy sinks further than $\sigma = e^2$ alone explains: to about $-70$
 # nats. Nothing holds the mean back. The learner's $\log\pi$ no longer depends on it, and the critic's gradient through
@@ -560,9 +560,16 @@ for arm in ("healthy", "mean-of-twins"):
 show("pendulum", pendulum, ["return", "alpha", "entropy", "saturated", "log_std", "bias"], "no-tanh-correction")
 if "no-tanh-correction" in pendulum:
     tanh_bias = gallery.late(pendulum["no-tanh-correction"], "bias", "Pendulum-v1")
-    print(f"late bias {gallery.spread(tanh_bias)}")
-    if BOOK_RESULTS:  # "244 to 260"
+    tanh_alpha = gallery.final_values(pendulum["no-tanh-correction"], "alpha", 15_000)
+    healthy_alpha = gallery.final_values(pendulum.get("healthy", []), "alpha", 15_000)
+    print(f"late bias {gallery.spread(tanh_bias)}; the temperature at 15k {gallery.spread(tanh_alpha, 3)} against the "
+          f"healthy {gallery.spread(healthy_alpha, 3)}")
+    if BOOK_RESULTS:  # "244 to 260"; "by lambda at every update, to a quarter of the healthy run's"
         assert (round(min(tanh_bias.values())), round(max(tanh_bias.values()))) == (244, 260)
+        updates = 15_000 - SACConfig().random_steps
+        assert all(0.99 < -math.log(v) / (updates * SACConfig().lr) < 1.01 for v in tanh_alpha.values())
+        assert 0.2 < min(tanh_alpha.values()) / max(healthy_alpha.values())
+        assert max(tanh_alpha.values()) / min(healthy_alpha.values()) < 0.35
 eps = torch.randn(100_000, 1, generator=torch.Generator().manual_seed(0))
 for mean_u in (0.0, 10.0, 20.0, 35.0):  # the book's entropy of the tanh-Gaussian at the clamp's sigma = e^2
     _, log_pi = squashed_sample(torch.full_like(eps, mean_u), torch.full_like(eps, LOG_STD_MAX), torch.ones(1),
