@@ -293,7 +293,7 @@ def plot_dashboard(runs: dict[str, list[dict]], panels=tuple(PANELS), reference:
                 if i == 0 and len(values) > 1:
                     ax.fill_between(steps, low, high, color=colour, alpha=0.15, lw=0)
             ax.set_title(title, fontsize=9)
-            scale, linthresh = scale if isinstance(scale, tuple) else (scale, 1e-2)  # symlog: linear within +-linthresh
+            scale, linthresh = _scale_and_linthresh(scale)
             ax.set_yscale(scale, **({"linthresh": linthresh} if scale == "symlog" else {}))
             ax.tick_params(labelsize=7)
             ax.set_xlabel("environment step", fontsize=8)
@@ -303,6 +303,11 @@ def plot_dashboard(runs: dict[str, list[dict]], panels=tuple(PANELS), reference:
             ax.legend(fontsize=6, framealpha=0.6)
     fig.tight_layout()
     return fig
+
+
+def _scale_and_linthresh(scale) -> tuple[str, float]:
+    """A panel's scale as (name, linthresh): symlog is linear within +-linthresh, 0.01 unless the panel says."""
+    return scale if isinstance(scale, tuple) else (scale, 1e-2)
 
 
 def _label_narrow_log_axis(ax, scale):
@@ -315,7 +320,7 @@ def _label_narrow_log_axis(ax, scale):
         SymmetricalLogLocator,
     )
 
-    scale, linthresh = scale if isinstance(scale, tuple) else (scale, 1e-2)
+    scale, linthresh = _scale_and_linthresh(scale)
     if scale not in ("log", "symlog"):
         return
     low, high = ax.dataLim.intervaly
