@@ -16,14 +16,14 @@
 # %% [markdown]
 # # Chapter 1. The maximum-entropy objective
 #
-# Soft Actor-Critic maximises reward *plus* the entropy of its own policy. This chapter states that
-# objective, solves it exactly when there is a single decision, and shows what the temperature
-# $\alpha$ buys: a policy that keeps every good option alive instead of betting on one.
+# Soft Actor-Critic maximises reward *plus* the entropy of its own policy. This chapter states that objective and
+# solves it exactly for a single decision. It then shows what the temperature $\alpha$ buys: a policy that keeps
+# every good option alive instead of betting on one.
 #
 # ## The idea
 #
-# Ordinary reinforcement learning looks for a policy $\pi$ that maximises expected return. Maximum-entropy
-# RL adds a bonus, at every visited state, for how *uncertain* the policy still is about its action:
+# Ordinary reinforcement learning looks for a policy $\pi$ that maximises expected return. Maximum-entropy RL adds a
+# bonus for how *uncertain* the policy still is about its action, at every visited state. The objective becomes
 #
 # $$
 # \begin{aligned}
@@ -33,14 +33,14 @@
 # \end{aligned} \tag{maxent-objective}
 # $$
 #
-# The temperature $\alpha \ge 0$ sets the exchange rate between reward and entropy (in nats).
-# At $\alpha = 0$ the bonus vanishes and $J$ is the ordinary objective; as $\alpha$ grows the policy is
-# pushed towards uniform. Three reasons to pay for entropy recur through the book:
+# The temperature $\alpha \ge 0$ sets the exchange rate between reward and entropy (in nats). At $\alpha = 0$ the
+# bonus vanishes and $J$ is the ordinary objective; as $\alpha$ grows, the policy is pushed towards uniform. Three
+# reasons to pay for entropy recur through the book:
 #
-# * **exploration** - a policy with entropy keeps trying actions whose value it has not pinned down;
-# * **robustness** - when several actions are nearly as good, the policy keeps all of them, so a
-#   perturbation that spoils one does not leave it with nothing;
-# * **a smoother optimisation problem** - the hard `max` of Bellman backups becomes a soft, differentiable
+# * **Exploration.** A policy with entropy keeps trying actions whose value it has not pinned down.
+# * **Robustness.** When several actions are nearly as good, the policy keeps all of them, so a perturbation that
+#   spoils one does not leave it with nothing.
+# * **A smoother optimisation problem.** The hard `max` of Bellman backups becomes a soft, differentiable
 #   `logsumexp` (chapter 2).
 
 # %%
@@ -59,12 +59,12 @@ print("quick mode" if QUICK else "full mode")
 # %% [markdown]
 # ## One decision, solved exactly
 #
-# With one state (a *bandit*) and reward $r(a)$ for each of finitely many actions, the objective is
+# Consider one state (a *bandit*) and finitely many actions, each with a reward $r(a)$. The objective is
 #
 # $$ J(\pi) = \mathbb{E}_{a \sim \pi}[r(a)] + \alpha\, \mathcal{H}(\pi). \tag{maxent-bandit} $$
 #
-# Take $\alpha > 0$ (at $\alpha = 0$ the objective is plain reward, maximised by any policy on the best
-# actions). Write $Z = \sum_a e^{r(a)/\alpha}$ and $\pi^*(a) = e^{r(a)/\alpha} / Z$, so that
+# Take $\alpha > 0$ (at $\alpha = 0$ the objective is plain reward, maximised by any policy on the best actions).
+# Write $Z = \sum_a e^{r(a)/\alpha}$ and $\pi^*(a) = e^{r(a)/\alpha} / Z$, so that
 # $\log \pi^*(a) = r(a)/\alpha - \log Z$. Then for any $\pi$,
 #
 # $$ \alpha \log Z - \alpha\, \mathrm{KL}(\pi \,\|\, \pi^*)
@@ -72,27 +72,29 @@ print("quick mode" if QUICK else "full mode")
 # = \mathbb{E}_\pi[r] + \alpha \mathcal{H}(\pi) = J(\pi): $$
 #
 # the two $\log Z$ terms cancel, and what is left is the objective.
-# The KL is non-negative and zero only at $\pi = \pi^*$, so
+# The KL is non-negative and zero only at $\pi = \pi^*$, so this *Boltzmann* (softmax) policy is the unique
+# maximiser, with value $\alpha \log Z$:
 #
 # $$ \pi^*(a) = \frac{\exp(r(a)/\alpha)}{\sum_{b} \exp(r(b)/\alpha)} \tag{boltzmann-policy} $$
 #
 # $$ V^* = \max_\pi J(\pi) = \alpha \log \sum_a \exp(r(a)/\alpha). \tag{soft-value} $$
 #
-# $V^*$ is a *soft maximum*: it lies between $\max_a r(a)$ and $\max_a r(a) + \alpha \log |A|$, and tends
-# to $\max_a r(a)$ as $\alpha \to 0$. Computed naively, $e^{r/\alpha}$ overflows at once
-# ($r = 10^4$, $\alpha = 10^{-3}$ gives $e^{10^7}$); shifting by the largest reward keeps every exponent
-# at or below zero. With a batch of states the shift must be each row's own maximum: one global maximum
-# would leave a row whose rewards are all far below it with $e^{-10^7} = 0$ everywhere, and $0/0$.
-# This is the code the rest of the book uses:
+# $V^*$ is a *soft maximum*: it lies between $\max_a r(a)$ and $\max_a r(a) + \alpha \log |A|$, where $|A|$ is the
+# number of actions. It tends to $\max_a r(a)$ as $\alpha \to 0$.
+#
+# Computed naively, $e^{r/\alpha}$ overflows at once ($r = 10^4$, $\alpha = 10^{-3}$ gives $e^{10^7}$); shifting by
+# the largest reward keeps every exponent at or below zero. With a batch of states (one row per state) the shift must
+# be each row's own maximum. A single global maximum would leave a row whose rewards all lie far below it with
+# $e^{-10^7} = 0$ everywhere, and $0/0$. This is the code the rest of the book uses.
 
 # %%
 display(source(maxent.softmax_policy))
 display(source(maxent.soft_value))
 
 # %% [markdown]
-# **Check (could fail):** the identity $J(\pi) = \alpha \log Z - \alpha \mathrm{KL}(\pi \| \pi^*)$ holds for
-# every policy, the Boltzmann policy beats every other policy on $J$, and $J(\pi^*)$ equals the closed-form
-# soft value. We test it against many random policies, and at the extreme scale where a naive computation
+# **Check (could fail):** the identity $J(\pi) = \alpha \log Z - \alpha \mathrm{KL}(\pi \| \pi^*)$ holds for every
+# policy, the Boltzmann policy beats every other policy on $J$, and $J(\pi^*)$ equals the closed-form soft value. We
+# test all three against many random policies, and the soft value at the extreme scale where a naive computation
 # overflows.
 
 # %%
@@ -117,18 +119,23 @@ assert np.isfinite(big) and 1e4 <= big <= 1e4 + 1e-3 * math.log(2)
 # %% [markdown]
 # ## The return/entropy trade-off
 #
-# As $\alpha$ sweeps from near zero to large, $\pi^*$ moves from greedy to uniform: its expected reward
-# falls from $\max_a r(a)$ to the plain average, and its entropy rises from $0$ to $\log |A|$.
-# The entropy starts from $0$ only because the largest reward here belongs to a single action: as
-# $\alpha \to 0$ the Boltzmann policy becomes uniform over *all* maximisers, so with $k$ tied best actions the
-# entropy starts from $\log k$.
+# As $\alpha$ sweeps from near zero to large, $\pi^*$ moves from greedy to uniform. Its expected reward falls from
+# $\max_a r(a)$ to the plain average, and its entropy rises from $0$ to $\log |A|$.
 #
-# Both curves (Figure 1.1) are monotone, for any rewards. Write $\beta = 1/\alpha$, so $\log \pi^*(a) = \beta r(a) - \log Z$ and
-# $\mathcal{H}(\pi^*) = \log Z - \beta\, \mathbb{E}_{\pi^*}[r]$. Differentiating, $\frac{d}{d\beta} \log Z = \mathbb{E}_{\pi^*}[r]$ and
-# $\frac{d}{d\beta} \mathbb{E}_{\pi^*}[r] = \mathrm{Var}_{\pi^*}(r) \ge 0$, hence $\frac{d}{d\beta} \mathcal{H}(\pi^*) = -\beta\, \mathrm{Var}_{\pi^*}(r) \le 0$:
-# as $\alpha$ grows ($\beta$ falls) the expected reward falls and the entropy rises.
-# **Claim:** both curves are monotone in $\alpha$ and reach those limits (to $10^{-6}$ at $\alpha = 10^{-3}$, to $0.01$ at
-# $\alpha = 100$); with two tied best actions the small-$\alpha$ entropy is $\log 2$, not $0$.
+# The entropy starts from $0$ only because a single action has the largest reward in our running example,
+# $r = (1, 0.2, 0.9, -0.5, 0)$. As $\alpha \to 0$ the Boltzmann policy becomes uniform over *all* maximisers, so
+# with $k$ tied best actions the entropy starts from $\log k$.
+#
+# Both curves (Figure 1.1) are monotone, for any rewards. Write $\beta = 1/\alpha$, so
+# $\log \pi^*(a) = \beta r(a) - \log Z$ and $\mathcal{H}(\pi^*) = \log Z - \beta\, \mathbb{E}_{\pi^*}[r]$.
+# Differentiating, $\frac{d}{d\beta} \log Z = \mathbb{E}_{\pi^*}[r]$ and
+# $\frac{d}{d\beta} \mathbb{E}_{\pi^*}[r] = \mathrm{Var}_{\pi^*}(r) \ge 0$, hence
+# $\frac{d}{d\beta} \mathcal{H}(\pi^*) = -\beta\, \mathrm{Var}_{\pi^*}(r) \le 0$: as $\alpha$ grows ($\beta$
+# falls) the expected reward falls and the entropy rises.
+#
+# **Claim:** both curves are monotone in $\alpha$ and reach their greedy and uniform limits: to $10^{-6}$ at
+# $\alpha = 10^{-3}$, and to $0.01$ at $\alpha = 100$. With two tied best actions, the small-$\alpha$ entropy is
+# $\log 2$, not $0$.
 
 # %%
 alphas = np.logspace(-3, 2, 60 if not QUICK else 25)
@@ -166,13 +173,15 @@ assert abs(tied_entropy - math.log(2)) < 1e-6
 #
 # ## Two near-equal peaks: keep both
 #
-# Discretise a one-dimensional action $a \in [-1, 1]$ into many bins and give it a reward with two bumps,
-# the right one 2% higher. A greedy policy ($\alpha = 0$) puts all its mass on the right peak; if the
-# world later changes and that peak disappears, it has no idea the other exists. The maximum-entropy
-# policy at a moderate $\alpha$ keeps substantial mass on both.
-# **Claim:** at $\alpha = 0.05$ each peak's neighbourhood (the actions within $0.25$ of its centre, about two
-# bump widths) holds at least 25% of the probability, and the two together hold at least 95%; at
-# $\alpha = 0$ the left neighbourhood holds none.
+# Discretise a one-dimensional action $a \in [-1, 1]$ into many bins and give it a reward with two bumps, the right
+# one 2% higher. A greedy policy ($\alpha = 0$) puts all its mass on the right peak. If the world later changes and
+# that peak disappears, the greedy policy has no idea the other exists. The maximum-entropy policy at a moderate
+# $\alpha$ keeps substantial mass on both. Call a peak's *neighbourhood* the actions within $0.25$ of its centre
+# (about two bump widths).
+#
+# **Claim:** at $\alpha = 0.05$ each peak's neighbourhood holds at least 25% of the probability, and the two together
+# hold at least 95%. At $\alpha = 0.2$ each neighbourhood also holds at least 25%. At $\alpha = 0$ the left
+# neighbourhood holds none.
 
 # %%
 actions = np.linspace(-1, 1, 401 if not QUICK else 201)
@@ -202,6 +211,7 @@ for a_temp, (left, right) in mass_near.items():
     print(f"alpha = {a_temp}: mass within 0.25 of the left peak {left:.3f}, of the right peak {right:.3f}")
 assert mass_near[0.0] == (0.0, 1.0)
 assert min(mass_near[0.05]) >= 0.25 and sum(mass_near[0.05]) >= 0.95
+assert min(mass_near[0.2]) >= 0.25  # the caption: both maximum-entropy policies keep mass on each peak
 
 # %% [markdown]
 # **Figure 1.2.** A reward with two bumps (black, left axis), the right one 2% higher, and the Boltzmann policy at
@@ -210,22 +220,25 @@ assert min(mass_near[0.05]) >= 0.25 and sum(mass_near[0.05]) >= 0.95
 #
 # ## A continuous action: the Gaussian policy and the reparameterisation trick
 #
-# For continuous actions a policy is a density, and its (differential) entropy for a Gaussian with
-# standard deviations $\sigma_i$ in $d$ dimensions has a closed form that does not depend on the mean:
+# For continuous actions a policy is a density, and its entropy is a differential entropy. A Gaussian with standard
+# deviations $\sigma_i$ in $d$ dimensions has
 #
 # $$ \begin{aligned} \mathcal{H}(\mathcal{N}(\mu, \mathrm{diag}\,\sigma^2)) &= \sum_{i=1}^d \log \sigma_i
 # \\ &\quad {}+ \tfrac{d}{2} \log (2 \pi e). \end{aligned} \tag{gaussian-entropy} $$
 #
-# Unlike a discrete entropy it can be negative (in one dimension, for $\sigma < 1/\sqrt{2\pi e} \approx 0.24$).
-# To *optimise* $\mathbb{E}_{a \sim \mathcal{N}(\mu, \sigma^2)}[r(a)]$ by gradient ascent we write the sample
-# as a differentiable function of the parameters and independent noise,
+# This closed form does not depend on the mean. Unlike a discrete entropy, it can be negative (in one dimension, for
+# $\sigma < 1/\sqrt{2\pi e} \approx 0.24$).
+#
+# To *optimise* $\mathbb{E}_{a \sim \mathcal{N}(\mu, \sigma^2)}[r(a)]$ by gradient ascent, we write the sample as a
+# differentiable function of the parameters and of independent noise:
 #
 # $$ \begin{gathered} a = \mu + \sigma\, \varepsilon, \quad \varepsilon \sim \mathcal{N}(0, 1),
 # \\ \nabla_{\mu,\sigma} \mathbb{E}[r(a)] = \mathbb{E}_\varepsilon[\nabla_{\mu,\sigma}\, r(\mu + \sigma \varepsilon)]. \end{gathered} \tag{reparameterisation} $$
 #
-# This is the trick SAC's actor uses (chapter 4). Take $r(a) = -(a - 1)^2$. Then
+# This is the trick SAC's *actor*, its policy network, uses (chapter 4). Take $r(a) = -(a - 1)^2$. Then
 # $J(\mu, \sigma) = -(\mu - 1)^2 - \sigma^2 + \alpha(\log \sigma + \tfrac12 \log 2\pi e)$, maximised at
 # $\mu = 1$ and $\sigma = \sqrt{\alpha / 2}$: the entropy bonus stops the policy from collapsing to a point.
+#
 # **Claims:** (1) the closed-form entropy matches a Monte Carlo estimate of $-\mathbb{E}[\log p(a)]$;
 # (2) stochastic gradient ascent with reparameterised gradients finds $\mu = 1$, $\sigma = \sqrt{\alpha/2}$.
 
@@ -276,20 +289,22 @@ assert abs(final_mean - 1) < 0.05 and abs(final_sigma - math.sqrt(alpha / 2)) < 
 #
 # ## Two gradient estimators, and when each wins
 #
-# For $a \sim \mathcal{N}(\mu, \sigma^2)$ there are two unbiased one-sample estimates of $\partial_\mu \mathbb{E}[r(a)]$:
+# For $a \sim \mathcal{N}(\mu, \sigma^2)$ there are two unbiased one-sample estimates of
+# $\partial_\mu \mathbb{E}[r(a)]$:
 #
 # $$ \begin{aligned} \hat g_{\text{rep}} &= r'(\mu + \sigma \varepsilon), \\
 # \hat g_{\text{sf}} &= \big(r(a) - b\big)\, \partial_\mu \log \mathcal{N}(a; \mu, \sigma^2)
 # \\ &= \big(r(a) - b\big) \frac{a - \mu}{\sigma^2}, \end{aligned} \tag{gradient-estimators} $$
 #
-# the reparameterised one (eq. reparameterisation) and the score-function (REINFORCE) one. The baseline $b$
-# is any constant: it leaves the mean unchanged because $\mathbb{E}[\partial_\mu \log \mathcal{N}(a; \mu, \sigma^2)] = 0$.
-# Neither estimator has lower variance for every reward. $\hat g_{\text{rep}}$ is spread by the reward's
-# *slope* over the actions the policy samples; $\hat g_{\text{sf}}$ by the reward's *size* there (measured from
-# $b$), divided by $\sigma$. As a rule of thumb, not a theorem: reparameterisation wins when $r$ is smooth on the
-# scale $\sigma$ (its slope times $\sigma$ is no larger than its variation across the samples), and it loses when $r$
-# wiggles on a scale much finer than $\sigma$, because then the slope is large while $r$ itself stays small. The two
-# cases below are exact.
+# the reparameterised one (eq. reparameterisation) and the score-function (REINFORCE) one. The baseline $b$ is any
+# constant: it leaves the mean unchanged because $\mathbb{E}[\partial_\mu \log \mathcal{N}(a; \mu, \sigma^2)] = 0$.
+#
+# Neither estimator has lower variance for every reward. The spread of $\hat g_{\text{rep}}$ comes from the reward's
+# *slope* over the actions the policy samples. The spread of $\hat g_{\text{sf}}$ comes from the reward's *size* there
+# (measured from $b$), divided by $\sigma$. A rule of thumb, not a theorem, says which wins. Reparameterisation wins
+# when $r$ is smooth on the scale $\sigma$: $r$'s slope times $\sigma$ is no larger than $r$'s variation across the
+# samples. It loses when $r$ wiggles on a scale much finer than $\sigma$, because then the slope is large while $r$
+# itself stays small. The variances in the two cases below are computed exactly.
 #
 # At $\mu = 0$, $\sigma = 1$ both are available in closed form from the moments of a standard normal
 # ($\mathbb{E}\varepsilon^2 = 1$, $\mathbb{E}\varepsilon^4 = 3$, $\mathbb{E}\varepsilon^6 = 15$, odd moments 0):
@@ -299,15 +314,16 @@ assert abs(final_mean - 1) < 0.05 and abs(final_sigma - math.sqrt(alpha / 2)) < 
 #   $\mathbb{E}[(r - b)^2 \varepsilon^2] - 2^2 = 30 + 8b + b^2$: standard deviation $\sqrt{30} \approx 5.48$ without a
 #   baseline, $\sqrt{18} \approx 4.24$ with the usual baseline $b = \mathbb{E}[r] = -2$, and $\sqrt{14} \approx 3.74$
 #   with the best constant, $b = -4$. Reparameterisation wins against every constant baseline.
-# * $r(a) = \sin(20 a)$, true gradient $20 e^{-200} \approx 0$. $\hat g_{\text{rep}} = 20 \cos(20 \varepsilon)$ has variance
-#   $400\, \mathbb{E}[\cos^2 (20 \varepsilon)] = 200 (1 + e^{-800}) \approx 200$, standard deviation $\approx 14.14$;
-#   $\hat g_{\text{sf}} = \sin(20 \varepsilon)\, \varepsilon$ has variance $\approx 1/2$, standard deviation $\approx 0.71$.
-#   Here $\mathbb{E}[r] = 0$, so the baseline $b = \mathbb{E}[r]$ changes nothing. The score function wins, by a factor of 20.
+# * $r(a) = \sin(20 a)$, true gradient $20 e^{-200} \approx 0$. $\hat g_{\text{rep}} = 20 \cos(20 \varepsilon)$ has
+#   variance $400\, \mathbb{E}[\cos^2 (20 \varepsilon)] - (20 e^{-200})^2 = 200 (1 + e^{-800}) - 400 e^{-400}
+#   \approx 200$, standard deviation $\approx 14.14$. $\hat g_{\text{sf}} = \sin(20 \varepsilon)\, \varepsilon$ has
+#   variance $\approx 1/2$, standard deviation $\approx 0.71$. Here $\mathbb{E}[r] = 0$, so the baseline
+#   $b = \mathbb{E}[r]$ changes nothing. The score function wins, by a factor of 20.
 #
-# **Claims:** (3) the measured standard deviations match these closed forms to within 5%; (4) for the smooth
-# quadratic the reparameterised estimator has the lowest variance, against the best constant baseline too; (5) for
-# $\sin(20a)$ the order reverses, and the reparameterised estimator's standard deviation is more than ten times
-# the score function's.
+# **Claims:** (3) the measured standard deviations match these closed forms to within 5%. (4) For the smooth
+# quadratic, the reparameterised estimator has the lowest variance, against the best constant baseline too. (5) For
+# $\sin(20a)$ the order reverses: the reparameterised estimator's standard deviation is more than ten times the score
+# function's.
 
 # %%
 n_samples = 100_000
@@ -352,21 +368,23 @@ assert measured_std["sin(20a)", "reparameterised"] > 10 * measured_std["sin(20a)
 # (left) and $\sin(20a)$ (right); the legend gives each standard deviation. On the quadratic the score function's
 # estimates have the long tails; on $\sin(20a)$ the reparameterised ones spread over $[-20, 20]$.
 #
-# ## What the measurements support
+# ## What we learned
 #
-# * In the one-step case the Boltzmann policy is exactly optimal for the maximum-entropy objective, and its
-#   value is the soft maximum; both are computed without overflow at extreme reward scales.
-# * The temperature moves the policy monotonically from greedy to uniform, trading reward for entropy.
-# * Near-equal options both keep probability at moderate $\alpha$. That is a statement about this reward
-#   shape; *whether* keeping both pays off (robustness) depends on the task, which later chapters measure.
-# * Reparameterised gradients find the entropy-regularised Gaussian optimum.
-# * Which gradient estimator has the lower variance depends on the reward. For the smooth quadratic the
-#   reparameterised one wins (standard deviation 2, against 5.48 for the score function, 4.24 with the
-#   baseline $b = \mathbb{E}[r]$ and 3.74 with the best constant). For $\sin(20a)$, which wiggles far faster than the
-#   policy's $\sigma = 1$, it loses by a factor of 20 (14.1 against 0.71). SAC's actor uses reparameterisation
-#   because the function it differentiates, a learned soft Q-function, is meant to be smooth in the action on the
-#   scale of the policy's noise. That is a property of the critic, not of the estimator. Nothing in this
-#   chapter shows that it holds.
+# * **For one decision, the Boltzmann policy is exactly optimal, and its value is the soft maximum.** The code
+#   computes both without overflow, even at extreme reward scales.
+# * **The temperature moves the policy monotonically from greedy to uniform.** As $\alpha$ grows, the policy trades
+#   reward for entropy.
+# * **At a moderate $\alpha$, near-equal options both keep probability.** That is a statement about this reward
+#   shape. *Whether* keeping both pays off (robustness) depends on the task, which later chapters measure.
+# * **Reparameterised gradients find the entropy-regularised Gaussian optimum.** On $r(a) = -(a - 1)^2$ the entropy
+#   bonus holds $\sigma$ at $\sqrt{\alpha/2}$ instead of letting it collapse to a point.
+# * **Which gradient estimator has the lower variance depends on the reward.** On the smooth quadratic the
+#   reparameterised one wins, with standard deviation 2. The score function's is 5.48 without a baseline, 4.24 with
+#   the baseline $b = \mathbb{E}[r]$ and 3.74 with the best constant. For $\sin(20a)$, which wiggles far faster than
+#   the policy's $\sigma = 1$, reparameterisation loses by a factor of 20 (14.1 against 0.71). SAC's actor
+#   differentiates a learned soft Q-function (the *critic*; chapter 2 defines soft Q-functions). It uses
+#   reparameterisation because the critic is meant to be smooth in the action on the scale of the policy's noise.
+#   That smoothness is a property of the critic, not of the estimator. Nothing in this chapter shows that it holds.
 #
 # ## Exercises
 #

@@ -17,102 +17,117 @@
 # # Chapter 2. Tabular soft policy iteration: a proof, checked by numbers
 #
 # With finitely many states and actions, the maximum-entropy objective of chapter 1 can be solved exactly by
-# alternating *soft policy evaluation* and *soft policy improvement*. This chapter states the algorithm,
-# proves that it converges to the optimal maximum-entropy policy, and checks each step of the argument
-# numerically, so that chapter 4 can replace tables by neural networks knowing what the tables guarantee.
+# alternating *soft policy evaluation* and *soft policy improvement*. This chapter states the algorithm, proves that
+# it converges to the optimal maximum-entropy policy, and checks each step of the proof numerically. Chapter 4 can
+# then replace the tables by neural networks, knowing what the tables guarantee.
 #
 # ## The idea
 #
 # A finite MDP has transition probabilities $P(s' \mid s, a)$, rewards $r(s, a)$ and a discount
 # $\gamma \in (0, 1]$. Episodes may end in *terminal* states, which are worth $0$ and earn no entropy.
-# For a policy $\pi$, the soft state value adds the entropy bonus of the current state to the soft
-# action value, and the soft Bellman operator backs that value up one step:
+# For a policy $\pi$, write $Q$ for its soft action value $Q^\pi$, defined below as the fixed point of the soft
+# Bellman operator. (The operator applies the same formula to any $Q$.) The soft state value is
 #
 # $$ \begin{aligned} V^\pi(s) &= \mathbb{E}_{a \sim \pi(\cdot|s)}\big[\,Q(s, a)
-# \\ &\qquad {}- \alpha \log \pi(a \mid s)\,\big], \end{aligned} \tag{soft-state-value} $$
+# \\ &\qquad {}- \alpha \log \pi(a \mid s)\,\big]. \end{aligned} \tag{soft-state-value} $$
+#
+# It adds the entropy bonus of the current state to the soft action value. The soft Bellman operator backs that value
+# up one step:
 #
 # $$ \begin{aligned} &(\mathcal{T}^\pi Q)(s, a) = r(s, a)
 # \\ &\quad {}+ \gamma\, \mathbb{E}_{s' \sim P(\cdot|s,a)}\big[V^\pi(s')\big]. \end{aligned} \tag{soft-bellman} $$
 #
 # **Soft policy evaluation** finds $Q^\pi$, the fixed point of $\mathcal{T}^\pi$. **Soft policy improvement**
-# replaces $\pi$ by the Boltzmann policy of its soft Q-function, which is chapter 1's one-step solution
-# applied in every state:
+# replaces $\pi$ by the Boltzmann policy of its soft Q-function, which is chapter 1's one-step solution applied in
+# every state:
 #
 # $$ \pi_{\text{new}}(a \mid s) = \frac{\exp(Q^{\pi_{\text{old}}}(s, a)/\alpha)}{\sum_b \exp(Q^{\pi_{\text{old}}}(s, b)/\alpha)}. \tag{soft-improvement} $$
 #
-# At the optimum the two are consistent, and the state value becomes a soft maximum:
+# At the optimum, improvement leaves the policy unchanged: $\pi$ is the Boltzmann policy of its own $Q$. The state
+# value then becomes a soft maximum:
 #
 # $$ \begin{gathered} V^*(s) = \alpha \log \sum_a \exp(Q^*(s, a)/\alpha),
-# \\ Q^* = r + \gamma P V^*. \end{gathered} \tag{soft-optimal-value} $$
+# \\ Q^* = r + \gamma P V^*, \end{gathered} \tag{soft-optimal-value} $$
 #
-# with $V^* = 0$ at terminal states. Iterating the right-hand identity directly is **soft value iteration**, an
-# independent route to the same fixed point.
+# with $V^* = 0$ at terminal states. Substituting the first line into the second and iterating,
+# $Q \leftarrow r + \gamma P\, \alpha \log \sum_a e^{Q/\alpha}$, is **soft value iteration**, an independent route
+# to the same fixed point.
 #
 # ## The theorem and its proof
 #
-# Throughout, $\alpha > 0$: the improvement step divides by it. (The code also accepts $\alpha = 0$, where the
-# improvement is the greedy argmax and the algorithm is ordinary policy iteration. Its convergence rests on
-# there being finitely many deterministic policies, and the proof below does not cover it.)
+# Throughout, $\alpha > 0$: the improvement step divides by it. The code also accepts $\alpha = 0$, where the
+# improvement is the greedy argmax and the algorithm is ordinary policy iteration. Ordinary policy iteration converges
+# because there are finitely many deterministic policies; the proof below does not cover that case.
 #
 # **Theorem (soft policy iteration).** Take a finite MDP with either $\gamma < 1$, or
-# $\gamma = 1$ and every policy reaches a terminal state with probability 1. From any initial policy,
-# alternating soft evaluation and soft improvement produces soft Q-functions that never decrease anywhere and
-# converge to $Q^*$, the Q-function of a policy $\pi^*$ that is the Boltzmann policy of $Q^*$. Then
+# $\gamma = 1$ with every policy reaching a terminal state with probability 1. From any initial policy,
+# alternating soft evaluation and soft improvement produces soft Q-functions that never decrease anywhere. They
+# converge to $Q^*$, the Q-function of a policy $\pi^*$ that is the Boltzmann policy of $Q^*$. Moreover,
 # $Q^* \ge Q^{\pi}$ for every stationary policy $\pi$ at every $(s, a)$, and $Q^*$ is the only solution of
 # eq. (soft-optimal-value).
 #
-# *Proof.* Write $(\mathcal{T}^\pi Q)(s, a) = r(s, a) + \gamma \sum_{s'} P(s' | s, a)\, \big[\textstyle\sum_{a'} \pi(a'|s') Q(s', a') + \alpha \mathcal{H}(\pi(\cdot|s'))\big]$,
-# with the bracket set to $0$ at terminal $s'$. This is an affine map of $Q$. Its linear part is $M_\pi = \gamma P \Pi$,
-# where $(\Pi Q)(s') = \sum_{a'} \pi(a'|s') Q(s', a')$ at live $s'$ and $0$ at terminal $s'$. $M_\pi$ has
-# non-negative entries and row sums at most $\gamma$.
+# *Proof.* Write
+# $(\mathcal{T}^\pi Q)(s, a) = r(s, a) + \gamma \sum_{s'} P(s' | s, a)\,
+# \big[\textstyle\sum_{a'} \pi(a'|s') Q(s', a') + \alpha \mathcal{H}(\pi(\cdot|s'))\big]$,
+# with the bracket set to $0$ at terminal $s'$. This is an affine map of $Q$. Its linear part is
+# $M_\pi = \gamma P \Pi$, where $(\Pi Q)(s') = \sum_{a'} \pi(a'|s') Q(s', a')$ at live $s'$ and $0$ at terminal $s'$.
+# $M_\pi$ has non-negative entries and row sums at most $\gamma$.
 #
-# (0) **$\mathcal{T}^\pi$ is monotone**: $Q \le Q'$ entrywise implies $\mathcal{T}^\pi Q \le \mathcal{T}^\pi Q'$, because
-# $\mathcal{T}^\pi Q' - \mathcal{T}^\pi Q = M_\pi (Q' - Q)$ and $M_\pi \ge 0$.
+# (0) **$\mathcal{T}^\pi$ is monotone**: $Q \le Q'$ entrywise implies $\mathcal{T}^\pi Q \le \mathcal{T}^\pi Q'$,
+# because $\mathcal{T}^\pi Q' - \mathcal{T}^\pi Q = M_\pi (Q' - Q)$ and $M_\pi \ge 0$.
 #
-# (1) **Evaluation converges.** For $\gamma < 1$, $\|\mathcal{T}^\pi Q - \mathcal{T}^\pi Q'\|_\infty \le \gamma \|Q - Q'\|_\infty$:
-# a contraction, with a unique fixed point $Q^\pi = \lim_n (\mathcal{T}^\pi)^n Q_0$ from any $Q_0$. For $\gamma = 1$ the
-# one-step factor can be 1, so we use termination instead. The row of $M_\pi^n$ at $(s, a)$ sums to the probability
-# that the episode is still running after $n$ steps. Sort the live states into layers: layer 1 holds those from
-# which every action ends the episode with positive probability, layer $k$ those from which every action reaches
-# an earlier layer or ends the episode with positive probability. The layers use up all live states: if some set
-# $C$ were left over, every state in $C$ would have an action whose successors all lie in $C$, and the policy
-# that takes those actions would never end. So from every $(s, a)$, any policy ends within $N + 1$ steps
-# ($N$ = the number of live states) with probability at least some $\delta > 0$. The bound $\delta$ is fixed by
-# $P$ alone, because every action has the layer property. Then $\|M_\pi^{N+1}\|_\infty \le 1 - \delta$, so
-# $(\mathcal{T}^\pi)^{N+1}$ is a contraction and the same conclusions hold. (`FiniteMDP` checks exactly this
-# before it accepts $\gamma = 1$.) Either way the spectral radius of $M_\pi$ is below 1, so $I - M_\pi$ is
-# invertible and $Q^\pi$ is also the solution of one linear system. Finally, $|Q^\pi| \le (\max|r| + \alpha \log|A|)\, L$
-# for every policy, with $L = 1/(1-\gamma)$, or $L = (N+1)/\delta$ (a bound on the expected episode length) at $\gamma = 1$.
+# (1) **Evaluation converges.** For $\gamma < 1$,
+# $\|\mathcal{T}^\pi Q - \mathcal{T}^\pi Q'\|_\infty \le \gamma \|Q - Q'\|_\infty$: a contraction, with a unique fixed
+# point $Q^\pi = \lim_n (\mathcal{T}^\pi)^n Q_0$ from any $Q_0$. For $\gamma = 1$ the one-step factor can be 1, so we
+# show instead that a power of $M_\pi$ shrinks. The row of $M_\pi^n$ at $(s, a)$ sums to the probability that the
+# episode is still running after $n$ steps.
+#
+# Sort the live states into layers: layer 1 holds those from which every action ends the episode with positive
+# probability. Layer $k$ holds those from which every action, with positive probability, reaches an earlier layer or
+# ends the episode. The layers use up all live states: if some set $C$ were left over, every state in $C$ would have
+# an action whose successors all lie in $C$. The policy that takes those actions would never end. So from every
+# $(s, a)$, any policy ends within $N + 1$ steps ($N$ = the number of live states) with probability at least some
+# $\delta > 0$. The bound $\delta$ is fixed by $P$ alone, because every action has the layer property. Then
+# $\|M_\pi^{N+1}\|_\infty \le 1 - \delta$, so $(\mathcal{T}^\pi)^{N+1}$ is a contraction and the same conclusions hold.
+# (`FiniteMDP` checks exactly this before it accepts $\gamma = 1$.)
+#
+# Either way the spectral radius of $M_\pi$ is below 1. So $I - M_\pi$ is invertible, and $Q^\pi$ is also the solution
+# of one linear system. Finally, $|Q^\pi| \le (\max|r| + \alpha \log|A|)\, L$ for every policy, with
+# $L = 1/(1-\gamma)$, or $L = (N+1)/\delta$ (a bound on the expected episode length) at $\gamma = 1$.
 #
 # (2) **Improvement is monotone.** Let $\pi' = $ eq. (soft-improvement) applied to $Q^\pi$. By chapter 1, applied in
-# each state to the "rewards" $Q^\pi(s, \cdot)$, $\pi'(\cdot|s)$ maximises $\mathbb{E}_{a\sim p}[Q^\pi(s,a) - \alpha \log p(a)]$
-# over distributions $p$, so the bracket above is at least as large under $\pi'$ as under $\pi$:
-# $\mathcal{T}^{\pi'} Q^\pi \ge \mathcal{T}^{\pi} Q^\pi = Q^\pi$. Apply $\mathcal{T}^{\pi'}$ to both sides again and again; by
-# monotonicity (0) each application keeps the order, so
+# each state to the "rewards" $Q^\pi(s, \cdot)$, $\pi'(\cdot|s)$ maximises
+# $\mathbb{E}_{a\sim p}[Q^\pi(s,a) - \alpha \log p(a)]$ over distributions $p$. So the bracket above is at least as
+# large under $\pi'$ as under $\pi$: $\mathcal{T}^{\pi'} Q^\pi \ge \mathcal{T}^{\pi} Q^\pi = Q^\pi$. Apply
+# $\mathcal{T}^{\pi'}$ to both sides again and again; by monotonicity (0) each application keeps the order, so
 # $Q^\pi \le \mathcal{T}^{\pi'} Q^\pi \le (\mathcal{T}^{\pi'})^2 Q^\pi \le \dots \to Q^{\pi'}$ by (1).
 #
 # (3) **The limit is a soft-optimal fixed point.** The sequence $Q^{\pi_k}$ is non-decreasing (2) and bounded (1),
 # so it converges to some $\bar Q$. The improvement map is continuous, so $\pi_{k+1} \to \bar\pi$, the Boltzmann
 # policy of $\bar Q$. Evaluation is continuous in $\pi$ (a linear solve with an invertible matrix, and the
-# entropy is continuous), so $Q^{\pi_{k+1}} \to Q^{\bar\pi}$, hence $Q^{\bar\pi} = \bar Q$. As $\bar\pi$ is the Boltzmann
-# policy of its own Q-function, chapter 1 gives $\mathbb{E}_{\bar\pi}[\bar Q - \alpha \log \bar\pi] = \alpha \log \sum_a e^{\bar Q(s,a)/\alpha}$:
-# $\bar Q$ solves eq. (soft-optimal-value). Call it $Q^*$ and $\bar\pi = \pi^*$.
+# entropy is continuous), so $Q^{\pi_{k+1}} \to Q^{\bar\pi}$, hence $Q^{\bar\pi} = \bar Q$. As $\bar\pi$ is the
+# Boltzmann policy of its own Q-function, chapter 1 gives
+# $\mathbb{E}_{\bar\pi}[\bar Q - \alpha \log \bar\pi] = \alpha \log \sum_a e^{\bar Q(s,a)/\alpha}$: $\bar Q$ solves
+# eq. (soft-optimal-value). Call it $Q^*$ and $\bar\pi = \pi^*$.
 #
 # (4) **Optimality.** Let $\pi$ be any stationary policy. By chapter 1, in each state,
 # $\mathbb{E}_{\pi}[Q^*(s, \cdot) - \alpha \log \pi] \le \alpha \log \sum_a e^{Q^*(s,a)/\alpha} = V^*(s)$, so
 # $\mathcal{T}^\pi Q^* \le r + \gamma P V^* = Q^*$. By monotonicity (0),
-# $(\mathcal{T}^\pi)^{n} Q^* \le (\mathcal{T}^\pi)^{n-1} Q^* \le \dots \le Q^*$ for every $n$, and the left side tends to
-# $Q^\pi$ by (1): $Q^\pi \le Q^*$. This step uses only that $Q^*$ solves eq. (soft-optimal-value), never that $\pi^*$ is
-# optimal. So if $Q'$ is any other solution, with Boltzmann policy $\pi'$, then $Q' = Q^{\pi'}$ (it is a fixed point of
-# $\mathcal{T}^{\pi'}$), and the argument gives both $Q' \le Q^*$ and $Q^* \le Q'$. The solution is unique, and that is
-# why soft value iteration, which solves the same equation by another route, must land on the same $Q^*$. $\square$
+# $(\mathcal{T}^\pi)^{n} Q^* \le (\mathcal{T}^\pi)^{n-1} Q^* \le \dots \le Q^*$ for every $n$, and the left side
+# tends to $Q^\pi$ by (1): $Q^\pi \le Q^*$.
+#
+# This step uses only that $Q^*$ solves eq. (soft-optimal-value), never that $\pi^*$ is optimal. So if $Q'$ is any
+# other solution, with Boltzmann policy $\tilde\pi$, then $Q' = Q^{\tilde\pi}$ (it is a fixed point of
+# $\mathcal{T}^{\tilde\pi}$), and the argument gives both $Q' \le Q^*$ and $Q^* \le Q'$. The solution is unique, so
+# soft value iteration, whenever it converges, can only land on this $Q^*$. (For $\gamma < 1$ it does converge: the
+# log-sum-exp backup is also a $\gamma$-contraction, which we do not prove here.) $\square$
 #
 # ## The code
 #
 # `softac.tabular` implements the equations directly: eq. (soft-state-value), eq. (soft-bellman) and
-# eq. (soft-improvement), then the two algorithms. Note policy iteration's stopping rule (the improved policy no longer
-# differs from the current one) and value iteration's (one sweep changes $Q$ by less than `tol`); experiment 3 relies
-# on the difference.
+# eq. (soft-improvement), then the two algorithms. Note the two stopping rules: policy iteration stops
+# when the improved policy no longer differs from the current one, value iteration when one sweep changes $Q$ by less
+# than `tol`. Experiment 3 relies on the difference.
 
 # %%
 
@@ -132,11 +147,11 @@ for fn in (T.soft_state_value, T.soft_bellman_backup, T.soft_policy_improvement,
 # %% [markdown]
 # ## Experiment 1: evaluation contracts geometrically at rate $\gamma$
 #
-# **Claim:** starting from an arbitrary $Q_0$, each backup shrinks the error by at least the factor $\gamma$, so
-# $\|Q_k - Q^\pi\|_\infty \le \gamma^k \|Q_0 - Q^\pi\|_\infty$, over many random MDPs and policies. The factor cannot be
-# improved in general. On an MDP with no terminal state $P\Pi$ is a stochastic matrix, which maps a constant vector to
-# itself, so $\gamma P \Pi$ shrinks a constant error by exactly $\gamma$; the error of repeated backups typically lines up
-# with that direction, and there the worst one-step ratio reaches $\gamma$.
+# **Claim:** over many random MDPs and policies, starting from an arbitrary $Q_0$, each backup shrinks the error by at
+# least the factor $\gamma$, so $\|Q_k - Q^\pi\|_\infty \le \gamma^k \|Q_0 - Q^\pi\|_\infty$. The factor cannot be
+# improved in general. On an MDP with no terminal state, $P\Pi$ is a stochastic matrix, which maps a constant vector to
+# itself, so $\gamma P \Pi$ shrinks a constant error by exactly $\gamma$. Every third random MDP has no terminal
+# state, and on the MDPs without a terminal state the worst one-step ratio reaches $\gamma$ (to $10^{-3}$).
 
 # %%
 n_mdps = 30 if not QUICK else 8
@@ -203,13 +218,15 @@ assert smallest_gain >= -1e-9
 #
 # ## Experiment 3: policy iteration and value iteration meet at one fixed point
 #
-# Step (4) of the proof says eq. (soft-optimal-value) has one solution, so two algorithms that solve it by
-# different routes must agree. Policy iteration solves linear systems and improves the policy; value iteration
-# never forms a policy and iterates the soft maximum.
-# **Claim:** soft PI and soft VI give the same $Q^*$ and the same optimal policy, both to $10^{-8}$: PI's $\pi^*$
-# equals the Boltzmann policy of VI's $Q^*$, computed from VI's fixed point alone.
-# (That PI's $\pi^*$ is the softmax of PI's *own* $Q$ is true by construction, since it is PI's stopping rule,
-# so checking it would prove nothing.)
+# Step (4) of the proof says eq. (soft-optimal-value) has one solution, so two algorithms that solve it by different
+# routes must agree once both converge. Policy iteration solves linear systems and improves the policy; value iteration never forms a
+# policy and iterates the soft maximum.
+#
+# **Claim:** soft PI and soft VI give the same $Q^*$ and the same optimal policy, both to $10^{-8}$. In particular,
+# PI's $\pi^*$ equals the Boltzmann policy of VI's $Q^*$, computed from VI's fixed point alone.
+#
+# Checking that PI's $\pi^*$ is the softmax of PI's *own* $Q$ would prove nothing: that is true by construction,
+# since it is PI's stopping rule.
 
 # %%
 gaps = []
@@ -228,17 +245,25 @@ assert gaps[:, 0].max() < 1e-8 and gaps[:, 1].max() < 1e-8
 # %% [markdown]
 # ## Experiment 4: as $\alpha \to 0$, soft becomes ordinary
 #
-# For a fixed policy $\pi$, $V^\pi_\alpha = V^\pi_0 + \alpha\, \mathbb{E}_\pi[\sum_t \gamma^t \mathcal{H}(\pi(\cdot|s_t))]$: its ordinary value
-# plus $\alpha$ times its discounted entropy, which lies between $0$ and $\log|A|/(1-\gamma)$. The ordinary optimal policy
-# is deterministic (entropy 0), so $V^*_\alpha \ge V^*_0$. The soft-optimal policy's ordinary value is at most $V^*_0$ and
-# its entropy term at most $\alpha\log|A|/(1-\gamma)$, so $V_\alpha^* \le V_0^* + \alpha\log|A|/(1-\gamma)$. As a maximum of functions that do not decrease in $\alpha$, $V^*_\alpha$
-# does not decrease in $\alpha$ either, so the gap can only shrink as $\alpha \to 0$.
-# **Claim:** the gap to ordinary policy iteration's values lies inside that bound, shrinks monotonically as $\alpha$ falls,
-# and is below $10^{-3}$ at $\alpha = 10^{-4}$; there the soft-optimal policy's most likely action is the ordinary optimal
-# action in every live state. The bound is linear in $\alpha$, but the gap falls much faster: a non-greedy action whose
-# ordinary Q-value is $\Delta$ below the best gets probability of order $e^{-\Delta/\alpha}$, so the gap falls exponentially,
-# and for $\alpha \le 10^{-2}$ it is under 1% of the bound. (Where it drops below float64's resolution of $V$ it is
-# exactly $0$, and Figure 2.3 draws it at $10^{-16}$.)
+# For a fixed policy $\pi$,
+# $V^\pi_\alpha = V^\pi_0 + \alpha\, \mathbb{E}_\pi[\sum_t \gamma^t \mathcal{H}(\pi(\cdot|s_t))]$: its ordinary value
+# plus $\alpha$ times its discounted entropy, which lies between $0$ and $\log|A|/(1-\gamma)$. The
+# ordinary optimal policy is deterministic (entropy 0), so $V^*_\alpha \ge V^*_0$. The soft-optimal policy's ordinary
+# value is at most $V^*_0$ and its entropy term at most $\alpha\log|A|/(1-\gamma)$, so
+# $V_\alpha^* \le V_0^* + \alpha\log|A|/(1-\gamma)$. As a maximum of functions that do not decrease in $\alpha$,
+# $V^*_\alpha$ does not decrease in $\alpha$ either, so the gap can only shrink as $\alpha \to 0$.
+#
+# **Claim:** the gap to ordinary policy iteration's values lies inside that bound and shrinks monotonically as
+# $\alpha$ falls. For $\alpha \le 10^{-2}$ it is under 1% of the bound, and at $\alpha = 10^{-4}$ it is below
+# $10^{-3}$. At that $\alpha$, the soft-optimal policy's most likely action is the ordinary optimal action in every
+# live state.
+#
+# The bound is linear in $\alpha$, but the gap falls much faster. A non-greedy action whose ordinary Q-value is
+# $\Delta$ below the best gets probability of order $e^{-\Delta/\alpha}$. So, with one best action per state, the
+# gap falls exponentially. Tied best actions would add a term linear in $\alpha$: $\alpha \log k$ for $k$ tied
+# actions, from chapter 1's $\log k$ entropy. This MDP has no ties: the smallest gap between the best and
+# second-best ordinary Q-values, printed below, is about $0.05$. Where the gap drops below float64's resolution of $V$,
+# it is exactly $0$, and Figure 2.3 draws it at $10^{-16}$.
 
 # %%
 mdp = T.random_mdp(20, 4, gamma=0.9, seed=7, branching=4, n_terminal=2)
@@ -268,6 +293,7 @@ assert np.all(np.array(value_gap) <= bound + 1e-9)
 assert np.all(np.array(value_gap)[alphas <= 1e-2] < 0.01 * bound[alphas <= 1e-2])
 assert np.all(np.diff(value_gap) >= -1e-9)  # alphas increase, so the gap must not fall
 assert value_gap[0] < 1e-3 and action_agreement[0] == 1.0
+assert round((sorted_Q[:, -1] - sorted_Q[:, -2]).min(), 2) == 0.05  # "no ties ... about 0.05"
 
 # %% [markdown]
 # **Figure 2.3.** Left: the largest gap between soft-optimal and ordinary optimal values, inside the bound
@@ -277,9 +303,9 @@ assert value_gap[0] < 1e-3 and action_agreement[0] == 1.0
 # ## Experiment 5: two goals of near-equal value
 #
 # Two exits lie at the same distance from the start; $A$ pays $1.0$, $B$ pays $0.98$, each step costs $0.01$.
-# **Claim:** at moderate temperatures ($\alpha = 0.02$ and $0.05$) the soft-optimal policy keeps both routes (each reached
-# with probability above 20% from the start), while as $\alpha \to 0$ it keeps only $A$: above 99.9% at $\alpha = 10^{-3}$,
-# and all of it for ordinary policy iteration ($\alpha = 0$).
+# **Claim:** at moderate temperatures ($\alpha = 0.02$ and $0.05$) the soft-optimal policy keeps both routes: from
+# the start, each exit is reached with probability above 20%. As $\alpha \to 0$ it keeps only $A$: it reaches $A$ with
+# probability above 99.9% at $\alpha = 10^{-3}$, and with probability 1 under ordinary policy iteration ($\alpha = 0$).
 
 # %%
 world = T.two_goal_gridworld()
@@ -302,38 +328,44 @@ assert reach[1e-3][0] > 0.999 and reach[0.0][0] == 1.0
 
 # %% [markdown]
 # **Figure 2.4.** The two-goal gridworld at $\alpha = 0.05$, $0.02$ and $0$: visitation from S (colour), the policy
-# (arrows) and each exit's probability (titles). At both temperatures the agent uses both routes; the greedy policy
-# takes only the route to A.
+# (arrows) and each exit's probability (titles). At both positive temperatures the agent uses both routes; the greedy
+# policy takes only the route to A.
 #
 # ## Experiment 6: what the temperature does to entropy and to where the agent goes
 #
-# On the slippery gridworld (each move is replaced by a random one 20% of the time) we sweep $\alpha$ and
-# measure the policy's mean entropy over non-terminal states and the expected number of steps before the
-# episode ends. One might expect entropy to rise steadily to $\log 4$. It does not: it reaches $\log 4$ at one
-# temperature, $\alpha^*$, and then *falls*.
+# The slippery gridworld replaces each move by a random one 20% of the time. On it we sweep $\alpha$ and measure two
+# things: the policy's mean entropy over non-terminal states, and the expected number of steps before the episode
+# ends. One might expect entropy to rise steadily to $\log 4$. It does not: it reaches $\log 4$ at one temperature,
+# $\alpha^*$, and then *falls*.
 #
 # Ending the episode forfeits all future entropy bonus, and at $\alpha^*$ that forfeit exactly balances the goal.
 # Every move costs $c = 0.01$ and entering the goal pays $G = 1$, so an action that enters the goal with probability
-# $p_G$ has $r(s, a) = -c + p_G G$. Guess that $Q^*(s, a) = q$ at every live $(s, a)$. Then $V^*(s) = q + \alpha \log 4$ at
-# live states (eq. soft-optimal-value with four equal terms) and $0$ at the goal, and eq. (soft-optimal-value) asks for
-# $q = -c + p_G G + \gamma (1 - p_G)(q + \alpha \log 4)$ whatever $p_G$ is. That holds for every action when
-# $\gamma (q + \alpha \log 4) = G$ and $q = G - c$, that is, at
+# $p_G$ has $r(s, a) = -c + p_G G$. Guess that $Q^*(s, a) = q$ at every live $(s, a)$. Then
+# $V^*(s) = q + \alpha \log 4$ at live states (eq. soft-optimal-value with four equal terms) and $0$ at the goal, and
+# eq. (soft-optimal-value) asks for $q = -c + p_G G + \gamma (1 - p_G)(q + \alpha \log 4)$, whatever $p_G$ is. That
+# holds for every action when $\gamma (q + \alpha \log 4) = G$ and $q = G - c$, that is, at
 #
 # $$ \alpha^* = \frac{G (1 - \gamma)/\gamma + c}{\log 4}. \tag{uniform-temperature} $$
 #
-# The solution is unique (step 4 of the proof), so at $\alpha^*$ the guess *is* $Q^*$: the soft-optimal policy is uniform in
-# every live state, for any slip probability. Below $\alpha^*$ the goal is worth more than the entropy it ends, and the
-# policy heads for it; above $\alpha^*$ the forfeit wins and the policy steers *away* from the goal, which makes it less
-# uniform again. As $\alpha \to \infty$ the reward stops mattering: dividing eq. (soft-optimal-value) by $\alpha$ shows
-# that $Q^*/\alpha$ tends to the soft-optimal Q of the same gridworld with *zero* reward at $\alpha = 1$. The policy
-# therefore tends to that reward-free problem's soft-optimal policy, a fixed policy whose entropy is well below $\log 4$.
+# The solution is unique (step 4 of the proof), so at $\alpha^*$ the guess *is* $Q^*$. The soft-optimal policy is then
+# uniform in every live state, for any slip probability. Below $\alpha^*$ the goal's reward outweighs the future
+# entropy that entering it gives up, and the policy heads for it. Above $\alpha^*$ the forfeit wins, and the policy steers *away* from the goal,
+# which makes it less uniform again.
 #
-# **Claims:** (a) near $\alpha = 0$ the entropy is small (not 0: the start has two equally short routes, and as in
-# chapter 1 the greedy limit splits between tied actions). (b) At $\alpha^*$ of eq. (uniform-temperature) the
-# soft-optimal policy is uniform in every live state and $Q^* = G - c$, both to $10^{-9}$, so the mean entropy is $\log 4$;
-# the sweep (which includes $\alpha^*$) rises up to $\alpha^*$ and falls after it, by more than 0.1 nats. (c) At large
-# $\alpha$ it settles, to within $10^{-3}$, on the entropy of the reward-free problem's policy, computed separately.
-# (d) The expected time to reach the goal grows with $\alpha$.
+# As $\alpha \to \infty$ the reward stops mattering: dividing eq. (soft-optimal-value) by $\alpha$ shows that
+# $Q^*/\alpha$ tends to the soft-optimal Q of the same gridworld with *zero* reward at $\alpha = 1$. The policy
+# therefore tends to that reward-free problem's soft-optimal policy. With no reward, entering the goal only gives up
+# future entropy, so that policy steers away from G. Beside G it all but rules out the move into G, and its entropy
+# stays well below $\log 4$.
+#
+# **Claims:** (a) At $\alpha = 10^{-3}$ the mean entropy is below 0.1 nats, but not 0. The start has two equally
+# short routes, and as in chapter 1 the greedy limit splits between tied actions: the start's entropy is $\log 2$
+# (to $10^{-3}$). (b) At the $\alpha^*$ of eq. (uniform-temperature), the
+# soft-optimal policy is uniform in every live state and $Q^* = G - c$, both to $10^{-9}$, so the mean entropy is
+# $\log 4$. The sweep, which includes $\alpha^*$, rises up to $\alpha^*$ and falls after it, by more than 0.1 nats.
+# (c) At large $\alpha$ it settles, to within $10^{-3}$, on the entropy of the reward-free problem's policy, computed
+# separately. That limit is more than 0.1 nats below $\log 4$. (d) The expected time to reach the goal grows with
+# $\alpha$ and more than doubles: from about 7 steps at $\alpha = 10^{-3}$ to about 2,700 at $\alpha = 100$.
 
 # %%
 slippery = T.slippery_gridworld()
@@ -391,6 +423,7 @@ assert np.abs(at_alpha_star.Q[live] - (goal_reward - step_cost)).max() < 1e-9
 assert mean_entropy[star] - mean_entropy[-1] > 0.1  # (b)
 assert abs(mean_entropy[-1] - limit_entropy) < 1e-3 and limit_entropy < np.log(4) - 0.1  # (c)
 assert np.all(np.diff(steps_to_goal) >= -1e-9) and steps_to_goal[-1] > 2 * steps_to_goal[0]  # (d)
+assert round(steps_to_goal[0]) == 7 and round(steps_to_goal[-1], -2) == 2_700  # the caption's "about 7 to 2,700"
 
 # %% [markdown]
 # **Figure 2.5.** The slippery gridworld's mean policy entropy (left) and expected steps from S to the goal (right), as
@@ -410,28 +443,30 @@ plt.show()
 # $\alpha = 0.003$, $\alpha^*$ and $3$. Below $\alpha^*$ the arrows head for G, at $\alpha^*$ the policy is uniform, and
 # at $3$ the arrows beside G point mostly away.
 #
-# ## What the measurements support
+# ## What we learned
 #
-# * Soft policy evaluation is a $\gamma$-contraction, and on MDPs without terminal states no smaller factor holds
-#   (Experiment 1); improvement never lowers any soft Q-value
-#   (Experiment 2), and policy and value iteration agree on $Q^*$ and on $\pi^*$ to $10^{-8}$ (Experiment 3). These
-#   are checked on random MDPs here and, over more sizes and seeds, in `tests/test_tabular.py`. The same tests
-#   check step (0) of the proof (the backup is monotone) and the terminating case $\gamma = 1$: on MDPs where the
-#   one-step factor is exactly 1 but every policy ends, $(\mathcal{T}^\pi)^{N+1}$ contracts, and policy iteration
-#   is still monotone, still beats random policies and still meets value iteration.
-# * The soft-optimal values converge monotonically to the ordinary ones as $\alpha \to 0$, inside the bound
-#   $\alpha \log|A|/(1-\gamma)$ (Experiment 4).
-# * Near-equal alternatives both stay in play at moderate $\alpha$ (Experiment 5), on this one gridworld; how much
-#   each route keeps depends on the gap between the goals and on $\alpha$.
-# * What the numbers do **not** support: that more $\alpha$ means more entropy, even on average over states, or that
-#   it only "explores more". With terminal states it also changes *what the agent wants*. On the slippery
-#   gridworld the mean entropy reaches $\log 4$ exactly at the $\alpha^*$ of eq. (uniform-temperature), where the
-#   entropy forfeited at the goal balances the goal's reward, then falls to the entropy of the reward-free policy,
-#   because the agent lingers to keep collecting entropy (Experiment 6).
-#   Chapter 3 turns this around: fix the entropy we want and let $\alpha$ follow.
-# * Nor do they say anything about *approximate* soft policy iteration. Every evaluation here is exact (a linear
-#   solve) on a known model. Chapter 4 replaces it with a few gradient steps on sampled, bootstrapped targets, where
-#   neither the contraction nor monotone improvement is guaranteed; what carries over is the fixed point being aimed at.
+# * **Soft policy iteration converges to the unique $Q^*$, and the proof's steps hold numerically (here and in
+#   `tests/test_tabular.py`).** Soft policy
+#   evaluation is a $\gamma$-contraction, and on MDPs without terminal states no smaller factor holds (Experiment 1).
+#   Improvement never lowers any soft Q-value (Experiment 2), and policy and value iteration agree on $Q^*$ and on
+#   $\pi^*$ to $10^{-8}$ (Experiment 3). Random MDPs check these here, and `tests/test_tabular.py` checks them over
+#   more sizes and seeds. The same tests check step (0) of the proof (the backup is monotone) and the terminating case
+#   $\gamma = 1$. On MDPs where the one-step factor is exactly 1 but every policy ends, $(\mathcal{T}^\pi)^{N+1}$
+#   contracts, and policy iteration is still monotone, still beats random policies and still meets value iteration.
+# * **As $\alpha \to 0$, soft values become ordinary values.** The soft-optimal values converge monotonically to the
+#   ordinary ones, inside the bound $\alpha \log|A|/(1-\gamma)$ (Experiment 4).
+# * **At a moderate $\alpha$, near-equal alternatives both stay in play.** This is shown on one gridworld
+#   (Experiment 5). How much each route keeps depends on the gap between the goals and on $\alpha$.
+# * **More $\alpha$ need not mean more entropy, even on average over states.** Nor does it only "explore more": with
+#   terminal states it also changes *what the agent wants*. On the slippery gridworld the mean entropy reaches
+#   $\log 4$ exactly at the $\alpha^*$ of eq. (uniform-temperature). There the entropy forfeited at the goal balances
+#   the goal's reward. Above $\alpha^*$ the entropy falls to that of the reward-free policy, because the agent lingers
+#   to keep collecting entropy (Experiment 6). Chapter 3 turns this around: fix the entropy we want and let $\alpha$
+#   follow.
+# * **The guarantees are for exact evaluation.** Every evaluation here is exact (a linear solve) on a known model, so
+#   nothing here speaks to *approximate* soft policy iteration. Chapter 4 replaces the solve with a few gradient steps
+#   on sampled, bootstrapped targets, where neither the contraction nor monotone improvement is guaranteed. What
+#   carries over is the fixed point being aimed at.
 #
 # ## Exercises
 #

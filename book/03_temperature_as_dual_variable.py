@@ -16,22 +16,24 @@
 # %% [markdown]
 # # Chapter 3. The temperature as a dual variable
 #
-# Choosing $\alpha$ by hand is awkward: its right value depends on the reward scale, and it should change as
-# the policy improves. This chapter constrains the policy's *entropy* instead, derives $\alpha$ as the Lagrange
-# multiplier of that constraint, and checks on finite MDPs that dual descent on $\alpha$ finds the exact
-# multipliers, and how fast and how stably it does so under the step rules SAC actually uses.
+# This chapter replaces a hand-set temperature $\alpha$ by a constraint on the policy's *entropy*, and derives $\alpha$
+# as the Lagrange multiplier of that constraint. On finite MDPs it checks that dual descent on $\alpha$ finds the exact
+# multipliers, and measures how fast and how stably it does so under the step rules SAC actually uses.
+#
+# Choosing $\alpha$ by hand is awkward: its right value depends on the reward scale, and it should change as the policy
+# improves.
 #
 # ## The constrained problem
 #
-# Ask for the largest expected return among policies whose expected entropy, at every step, is at least a
-# target $\bar{\mathcal{H}}$:
+# Ask for the largest expected return among policies whose expected entropy, at every step, is at least a target
+# $\bar{\mathcal{H}}$:
 #
 # $$ \begin{aligned} &\max_{\pi_{0:T}} \; \mathbb{E}_{\rho_\pi}\Big[\sum_{t=0}^T r(s_t, a_t)\Big]
 # \\ &\quad \text{s.t.} \quad \mathbb{E}_{(s_t, a_t) \sim \rho_\pi}\big[-\log \pi_t(a_t \mid s_t)\big]
 # \\ &\qquad \ge \bar{\mathcal{H}} \quad \forall t. \end{aligned} \tag{constrained} $$
 #
-# Only the *average* entropy over the states visited at step $t$ is constrained: the policy may be nearly
-# deterministic where precision matters and random elsewhere.
+# Only the *average* entropy over the states visited at step $t$ is constrained. The policy may be nearly deterministic
+# where precision matters and random elsewhere.
 #
 # ## One Lagrangian for all steps
 #
@@ -41,75 +43,86 @@
 # \\ &\quad {}+ \sum_{t=0}^T \alpha_t \Big(\mathbb{E}_{\rho_\pi}\big[-\log\pi_t(a_t \mid s_t)\big]
 # \\ &\qquad {}- \bar{\mathcal H}\Big). \end{aligned} \tag{lagrangian} $$
 #
-# *For fixed $\alpha$ the maximisation over $\pi$ is soft RL* with temperature $\alpha_t$ at step $t$: the objective is
-# $\mathbb{E}[\sum_t r_t - \alpha_t \log \pi_t]$ minus the constant $\bar{\mathcal H}\sum_t \alpha_t$, a finite-horizon version of chapter 2's
-# maximum-entropy objective, and backward soft dynamic programming maximises it from every state at once. With $Q_T = r$,
+# *For fixed $\alpha$ the maximisation over $\pi$ is soft RL*, with temperature $\alpha_t$ at step $t$. The objective,
+# $\mathbb{E}[\sum_t r_t - \alpha_t \log \pi_t]$ minus the constant $\bar{\mathcal H}\sum_t \alpha_t$, is a
+# finite-horizon version of chapter 1's eq. (maxent-objective), with a temperature per step. Backward soft dynamic
+# programming maximises it from every state at once. With $Q_T = r$,
 #
 # $$ \begin{aligned} &Q_t(s_t, a_t) = r(s_t, a_t)
 # \\ &\quad {}+ \mathbb{E}_{s_{t+1}}\Big[\mathbb{E}_{a_{t+1} \sim \pi_{t+1}}\big[Q_{t+1}(s_{t+1}, a_{t+1})
 # \\ &\qquad {}- \alpha_{t+1} \log \pi_{t+1}(a_{t+1} \mid s_{t+1})\big]\Big],
 # \\ &\pi_t(\cdot \mid s) \propto e^{Q_t(s, \cdot)/\alpha_t}. \end{aligned} \tag{soft-q-recursion} $$
 #
-# That the state distribution $\rho_t$ depends on the earlier policies does not matter here: dynamic programming
-# is optimal for every start. The maximum is the *dual function*
+# The state distribution $\rho_t$ depends on the earlier policies. That does not matter here, because dynamic
+# programming is optimal for every start. The maximum is the *dual function*
 #
 # $$ \begin{aligned} g(\alpha) &= \max_\pi L(\pi, \alpha)
 # \\ &= \mathbb{E}_{\pi_\alpha}\Big[\sum_{t=0}^T \big(r(s_t, a_t)
 # \\ &\qquad {}- \alpha_t \log \pi_{\alpha,t}(a_t \mid s_t)\big)\Big]
 # \\ &\quad {}- \bar{\mathcal H} \sum_{t=0}^T \alpha_t, \end{aligned} \tag{dual-function} $$
 #
-# where $\pi_\alpha$ is the soft-DP policy. *Weak duality:* a feasible $\pi$ makes every bracket in (lagrangian)
-# non-negative, so $\mathbb{E}_\pi[\sum_t r_t] \le L(\pi, \alpha) \le g(\alpha)$ for every $\alpha \ge 0$. *Strong duality*
-# says the best such bound is tight:
+# where $\pi_\alpha$ is the soft-DP policy.
+#
+# *Weak duality:* a feasible $\pi$ makes every bracket in (lagrangian) non-negative, so
+# $\mathbb{E}_\pi[\sum_t r_t] \le L(\pi, \alpha) \le g(\alpha)$ for every $\alpha \ge 0$. *Strong duality* says the best
+# such bound is tight:
 #
 # $$ \begin{aligned} &\max_{\substack{\pi:\ \text{constraints} \\ \text{of (constrained)}}} \mathbb{E}_{\rho_\pi}\Big[\sum_{t=0}^T r(s_t, a_t)\Big] =
 # \\ &\quad \min_{\alpha \ge 0}\, g(\alpha). \end{aligned} \tag{dual} $$
 #
-# *Why (dual) holds.* Write the problem in the occupancy measures $d_t(s, a) = \Pr(s_t = s, a_t = a)$. They obey
-# linear flow constraints, $\sum_a d_0(s, a) = \mu_0(s)$ and $\sum_a d_{t+1}(s', a) = \sum_{s, a} P(s' \mid s, a)\, d_t(s, a)$
-# with $d_t \ge 0$, and every such $d$ comes from a policy, $\pi_t(a|s) = d_t(s,a) / \sum_b d_t(s, b)$. The return
-# $\sum_t \sum_{s,a} d_t(s,a)\, r(s,a)$ is linear in $d$, and the expected entropy at step $t$ is the conditional entropy
-# $-\sum_{s,a} d_t(s,a) \log \frac{d_t(s,a)}{\sum_b d_t(s,b)}$, concave in $d_t$ (it is the perspective of the concave
-# entropy function, summed over states). So (constrained) maximises a linear function subject to linear equalities
-# and concave-$\ge$ inequalities: a convex program. If $\bar{\mathcal H} < \log|A|$ the uniform policy meets every
-# entropy constraint strictly (its entropy is $\log|A|$ at every step). It also tries every action, so its occupancy is
-# strictly positive on every state-step that any policy can reach; the others carry zero mass under every policy and
-# drop out. That makes it a strictly feasible point in the relative interior of the domain: Slater's condition, which
+# *Why (dual) holds.* Write the problem in the occupancy measures $d_t(s, a) = \Pr(s_t = s, a_t = a)$. They obey linear
+# flow constraints, with $d_t \ge 0$:
+# $\sum_a d_0(s, a) = \mu_0(s)$ and $\sum_a d_{t+1}(s', a) = \sum_{s, a} P(s' \mid s, a)\, d_t(s, a)$,
+# where $\mu_0$ is the start-state distribution.
+# Every such $d$ comes from a policy, $\pi_t(a|s) = d_t(s,a) / \sum_b d_t(s, b)$. The return
+# $\sum_t \sum_{s,a} d_t(s,a)\, r(s,a)$ is linear in $d$, and the expected entropy at step $t$ is the conditional
+# entropy $-\sum_{s,a} d_t(s,a) \log \frac{d_t(s,a)}{\sum_b d_t(s,b)}$, which is concave in $d_t$. It is the perspective
+# of the concave entropy function, summed over states. So (constrained) maximises a linear function subject to linear
+# equalities and concave-$\ge$ inequalities: it is a convex program.
+#
+# If $\bar{\mathcal H} < \log|A|$, the uniform policy meets every entropy constraint strictly, since its entropy is
+# $\log|A|$ at every step. It also tries every action, so its occupancy is strictly positive on every state-step that
+# any policy can reach. The other state-steps carry zero mass under every policy and drop out. That makes the uniform
+# policy's occupancy a strictly feasible point in the relative interior of the domain. This is Slater's condition, which
 # gives a zero duality gap and a minimiser $\alpha^*$ of $g$. Experiment 2 solves this convex program directly and
 # compares.
 #
-# *Finding $\alpha^*$.* $g$ is convex, as a maximum of functions affine in $\alpha$. Danskin's theorem needs three things:
-# the maximisation runs over a compact set (products of probability simplices), $L$ is continuous in $(\pi, \alpha)$
-# ($p \log p \to 0$ as $p \to 0$), and the maximiser is unique. With every $\alpha_t > 0$ it is, where it matters: soft DP's
-# softmax policy on every state-step the policy reaches (elsewhere $\pi$ changes neither $L$ nor its slope in $\alpha$, so all
-# maximisers share one gradient). Then $g$ is differentiable and its gradient is the constraint function at that
-# maximiser (where some $\alpha_t = 0$ and the greedy policy has ties, it is a subgradient):
+# *Finding $\alpha^*$.* $g$ is convex, as a maximum of functions affine in $\alpha$. Danskin's theorem gives its
+# gradient, under three conditions. First, the maximisation runs over a compact set (products of probability simplices).
+# Second, $L$ is continuous in $(\pi, \alpha)$, since $p \log p \to 0$ as $p \to 0$. Third, all maximisers give $L$
+# the same slope in $\alpha$. With every $\alpha_t > 0$ this holds: the maximiser is soft DP's softmax policy on every
+# state-step the policy reaches, and elsewhere $\pi$ changes neither $L$ nor its slope. Then $g$ is differentiable, and
+# its gradient is the constraint function at any maximiser:
 #
 # $$ \begin{gathered} \alpha^* = \arg\min_{\alpha \ge 0}\, g(\alpha),
 # \\ \frac{\partial g}{\partial \alpha_t} = \mathbb{E}_{\rho_t}\big[\mathcal H(\pi_{\alpha,t})\big] - \bar{\mathcal H}. \end{gathered} \tag{alpha-star} $$
 #
-# The KKT conditions follow: at $\alpha^*$ every step with $\alpha_t^* > 0$ meets the target exactly, and a step with
-# $\alpha_t^* = 0$ is one where the greedy policy already meets or exceeds it (complementary slackness). For fixed $Q_t$
-# and $\rho_t$ the expected entropy is non-decreasing in $\alpha_t$ (its derivative is $\mathrm{Var}_{\pi_t}(Q_t)/\alpha_t^3 \ge 0$ in each
-# state), so one $\alpha_t$ is found by bisection; but $Q_t$ depends on the later
-# multipliers and $\rho_t$ on the earlier ones, so `softac.temperature.solve_finite_horizon` repeats backward
-# bisection sweeps until all of them settle.
+# Where some $\alpha_t = 0$ and the greedy policy has ties, this gradient is a subgradient.
 #
-# **What the SAC paper writes.** Haarnoja et al. ("Soft Actor-Critic Algorithms and Applications", 2018) solve the
-# last step first and define $\alpha_T^* = \arg\min_{\alpha_T} \mathbb{E}_{\pi_T^*}\big[-\alpha_T \log \pi_T^*(a_T \mid s_T; \alpha_T) - \alpha_T \bar{\mathcal H}\big]$.
-# That expression differs from (alpha-star): it leaves out $\mathbb{E}_{\pi^*_\alpha}[r]$, which depends on $\alpha$
-# through $\pi^*_\alpha$. Its derivative is $(\mathcal H - \bar{\mathcal H}) + \alpha\, \mathcal H'(\alpha)$, not $\mathcal H - \bar{\mathcal H}$, so its
-# minimiser sits where the entropy is still *below* the target (experiment 1). The paper then nests backwards:
-# solving step $T$ leaves a term $-\alpha_T^* \bar{\mathcal H}$ that it treats as a constant for the earlier steps,
-# but $\alpha_T^*$ depends on $\rho_T$ and $\rho_T$ on the earlier policies. The single Lagrangian above needs neither
-# step. The *algorithm* is unaffected: its loss (temperature-loss) below holds the policy fixed, and with the
-# policy fixed its gradient in $\alpha$ is exactly the Danskin gradient of $g$.
+# The KKT conditions follow: at $\alpha^*$, every step with $\alpha_t^* > 0$ meets the target exactly. A step with
+# $\alpha_t^* = 0$ is one where the greedy policy already meets or exceeds it (complementary slackness). For fixed $Q_t$
+# and $\rho_t$, the expected entropy is non-decreasing in $\alpha_t$: its derivative is
+# $\mathrm{Var}_{\pi_t}(Q_t)/\alpha_t^3 \ge 0$ in each state. So one $\alpha_t$ is found by bisection. But $Q_t$ depends
+# on the later multipliers, and $\rho_t$ on the earlier policies, which depend on all of them. So
+# `softac.temperature.solve_finite_horizon` repeats backward bisection sweeps until every $\alpha_t$ settles.
+#
+# **What the SAC paper writes.** Haarnoja et al. ("Soft Actor-Critic Algorithms and Applications", 2018) solve the last
+# step first, and define
+# $\alpha_T^* = \arg\min_{\alpha_T} \mathbb{E}_{\pi_T^*}\big[-\alpha_T \log \pi_T^*(a_T \mid s_T; \alpha_T) - \alpha_T \bar{\mathcal H}\big]$.
+# That expression is not $g$ of (dual-function): it leaves out $\mathbb{E}_{\pi^*_\alpha}[r]$, which depends on $\alpha$
+# through $\pi^*_\alpha$. Its derivative is $(\mathcal H - \bar{\mathcal H}) + \alpha\, \mathcal H'(\alpha)$, not the
+# $\mathcal H - \bar{\mathcal H}$ of (alpha-star). So its minimiser sits where the entropy is still *below* the target
+# (experiment 1). The paper then nests backwards: solving step $T$ leaves a term $-\alpha_T^* \bar{\mathcal H}$, which
+# it treats as a constant for the earlier steps. But $\alpha_T^*$ depends on $\rho_T$, and $\rho_T$ on the earlier
+# policies. The single Lagrangian above needs neither the backward nesting nor that constant. SAC's update is
+# unaffected: its loss (temperature-loss) below holds the policy fixed, and with the policy fixed its gradient in
+# $\alpha$ is exactly the Danskin gradient of $g$.
 #
 # ## The practical, stationary version
 #
-# SAC drops the time index: one policy, one soft Q-function, one temperature, and the constraint averaged over
-# the states in the replay buffer $\mathcal D$. Exact minimisation over $\alpha$ is replaced by one gradient step
-# per update (*truncated dual gradient descent*) on
+# SAC drops the time index: one policy, one soft Q-function, one temperature, and the constraint averaged over the
+# states in the replay buffer $\mathcal D$. Exact minimisation over $\alpha$ becomes one gradient step per update
+# (*truncated dual gradient descent*) on
 #
 # $$ \begin{aligned} J(\alpha) &= \mathbb{E}_{s \sim \mathcal{D},\, a \sim \pi(\cdot|s)}\big[-\alpha \log \pi(a \mid s)
 # \\ &\qquad {}- \alpha \bar{\mathcal{H}}\big], \end{aligned} \tag{temperature-loss} $$
@@ -118,38 +131,45 @@
 # \\ \alpha \leftarrow \max\big(0, \alpha - \lambda (\mathcal{H}(\pi) - \bar{\mathcal{H}})\big)
 # \\ \text{(plain projected gradient descent)}. \end{gathered} \tag{dual-gradient} $$
 #
-# Entropy below target raises $\alpha$; above target lowers it. Implementations optimise $\log\alpha$ instead, with
-# the surrogate loss
+# Here $\lambda > 0$ is the step size (learning rate), not a multiplier: in this chapter the multipliers are the
+# $\alpha$'s. Entropy below target raises $\alpha$; above target lowers it. Implementations optimise $\log\alpha$
+# instead, with the surrogate loss
 #
 # $$ \begin{aligned} &J(\log\alpha) =
 # \\ &\quad \mathbb{E}_{s \sim \mathcal{D},\, a \sim \pi}\big[-\log\alpha\,(\log\pi(a \mid s)
 # \\ &\qquad {}+ \bar{\mathcal H})\big], \end{aligned} \tag{log-temperature-loss} $$
 #
-# whose gradient in $\log\alpha$ is the same $\mathcal H - \bar{\mathcal H}$: same fixed point, no projection needed (softlearning, SB3 and
-# softac use this form; CleanRL differentiates $J(e^{\log\alpha})$ instead, whose gradient $\alpha(\mathcal H - \bar{\mathcal H})$ has the same
-# sign and zero and, under Adam, nearly the same step). Under plain
-# gradient descent a step multiplies $\alpha$ by $e^{-\lambda(\mathcal H - \bar{\mathcal H})}$:
+# whose gradient in $\log\alpha$ is the same $\mathcal H - \bar{\mathcal H}$. It has the same fixed point, and needs no
+# projection. Softlearning, SB3 and softac use this form. CleanRL differentiates $J(e^{\log\alpha})$ instead; its
+# gradient $\alpha(\mathcal H - \bar{\mathcal H})$ has the same sign and zero and, under Adam, nearly the same step.
+# Under plain gradient descent, a step on (log-temperature-loss) multiplies $\alpha$ by
+# $e^{-\lambda(\mathcal H - \bar{\mathcal H})}$:
 #
 # $$ \begin{aligned} &\log\alpha \leftarrow \log\alpha - \lambda\,(\mathcal{H}(\pi) - \bar{\mathcal{H}})
 # \\ &\quad \text{(plain gradient descent)}. \end{aligned} \tag{log-temperature-step} $$
 #
 # **The optimiser SAC uses is Adam**, and Adam changes the step. It moves $\log\alpha$ by
-# $-\lambda\, \hat m_k / (\sqrt{\hat v_k} + \epsilon)$, where $\hat m_k$ and $\hat v_k$ are bias-corrected moving averages
-# ($\beta_1 = 0.9$, $\beta_2 = 0.999$) of the minibatch gradient $g_k$ and of $g_k^2$. Three consequences, each
-# measured in experiment 9: multiplying the loss by a constant (a sum instead of a mean multiplies it by $B$)
-# leaves the step unchanged except through $\epsilon$; while the gradient keeps one sign and a steady size, $|\hat m_k| \approx \sqrt{\hat v_k}$
-# and $\log\alpha$ moves by about $\lambda$ per update *whatever the size of* $\mathcal H - \bar{\mathcal H}$; and near the target,
-# where the mean gradient $\mu$ is small against its minibatch noise $\sigma$, the step shrinks to about
-# $\lambda\,\mu/\sqrt{\mu^2 + \sigma^2}$. Statements about (dual-gradient) and (log-temperature-step) in this chapter are
-# about plain gradient descent; statements about SAC's step are about Adam.
+# $-\lambda\, \hat m_k / (\sqrt{\hat v_k} + \epsilon)$, where $\hat m_k$ and $\hat v_k$ are bias-corrected moving
+# averages ($\beta_1 = 0.9$, $\beta_2 = 0.999$) of $G_k$ and of $G_k^2$. Here $G_k$ is the gradient on the $k$-th
+# minibatch, of $B$ samples. This has three consequences, each measured in experiment 9:
 #
-# **Target entropy.** For continuous actions SAC uses $\bar{\mathcal H} = -\dim(A)$ nats (differential entropy can be
-# negative), with $\log\pi$ measured in normalised action units, $a \in [-1, 1]^d$, as softac does throughout
-# (chapter 4). A density on $(-1, 1)^d$ has entropy at most its log-volume $d \log 2$, so a target above that is
-# unreachable (experiment 8). For discrete actions the maximum is $\log|A|$ and a target is a fraction of it.
+# 1. Multiplying the loss by a constant leaves the step unchanged, except through $\epsilon$. (A sum over the minibatch
+#    instead of a mean multiplies the loss by $B$.)
+# 2. While the gradient keeps one sign and a steady size, $|\hat m_k| \approx \sqrt{\hat v_k}$. Then $\log\alpha$ moves
+#    by about $\lambda$ per update, *whatever the size of* $\mathcal H - \bar{\mathcal H}$.
+# 3. Near the target, where the mean gradient $\mu$ is small against its minibatch noise $\sigma$, the step shrinks to
+#    about $\lambda\,\mu/\sqrt{\mu^2 + \sigma^2}$.
+#
+# In this chapter, statements about (dual-gradient) and (log-temperature-step) are about plain gradient descent;
+# statements about SAC's step are about Adam.
+#
+# **Target entropy.** For continuous actions SAC uses $\bar{\mathcal H} = -\dim(A)$ nats; differential entropy can be
+# negative. Here $\log\pi$ is measured in normalised action units, $a \in [-1, 1]^d$, as softac does throughout (chapter
+# 4). A density on $(-1, 1)^d$ has entropy at most its log-volume $d \log 2$, so a target above that is unreachable
+# (experiment 8). For discrete actions the maximum is $\log|A|$, and a target is a fraction of it.
 #
 # **The code.** Below, from `softac.temperature`: the two losses, the plain dual step, soft DP (soft-q-recursion) and
-# the dual (dual-function); then the temperature loss that SAC's update calls (`softac.sac`, chapter 4), which is
+# the dual (dual-function). Then comes the temperature loss that SAC's update calls (`softac.sac`, chapter 4), which is
 # (log-temperature-loss) again.
 
 # %%
@@ -178,12 +198,14 @@ print("Box(6) target:", K.target_entropy(spaces.Box(-1, 1, (6,))), "  Discrete(4
 # %% [markdown]
 # ## Experiment 1: the dual versus the paper's expression, on a bandit
 #
-# One state, rewards $r = (1, 0, -0.5)$, target $\bar{\mathcal H} = 0.5$ nats. The dual (dual-function) is
-# $g(\alpha) = \mathbb{E}_{\pi^*_\alpha}[r - \alpha\log\pi^*_\alpha] - \alpha\bar{\mathcal H}$ with $\pi^*_\alpha = \mathrm{softmax}(r/\alpha)$; the paper's
-# expression is the same without $\mathbb{E}[r]$. **Claims:** the minimiser of $g$ is the temperature at which the
-# entropy equals $\bar{\mathcal H}$; $g'(\alpha) = \mathcal H(\pi^*_\alpha) - \bar{\mathcal H}$ (Danskin); $g(\alpha^*)$ equals the constrained
-# maximum found by brute force over the probability simplex, and no $g(\alpha)$ lies below it (weak duality); the
-# paper's expression is minimised at a different, smaller $\alpha$, where the constraint is violated.
+# The bandit has one state, rewards $r = (1, 0, -0.5)$ and target $\bar{\mathcal H} = 0.5$ nats. The dual
+# (dual-function) is $g(\alpha) = \mathbb{E}_{\pi^*_\alpha}[r - \alpha\log\pi^*_\alpha] - \alpha\bar{\mathcal H}$ with
+# $\pi^*_\alpha = \mathrm{softmax}(r/\alpha)$; the paper's expression is the same without $\mathbb{E}[r]$.
+#
+# **Claims.** The minimiser of $g$ is the temperature at which the entropy equals $\bar{\mathcal H}$, because
+# $g'(\alpha) = \mathcal H(\pi^*_\alpha) - \bar{\mathcal H}$ (Danskin). $g(\alpha^*)$ equals the constrained maximum
+# found by brute force over a grid of the probability simplex, to $10^{-3}$, and no $g(\alpha)$ lies below it (weak
+# duality). The paper's expression is minimised at a different, smaller $\alpha$, where the constraint is violated.
 
 # %%
 r_bandit, target_bandit = np.array([1.0, 0.0, -0.5]), 0.5
@@ -233,24 +255,29 @@ assert (f"{alpha_paper_exact:.3f}", f"{alpha_root:.3f}") == ("0.255", "0.483"), 
 
 # %% [markdown]
 # **Figure 3.1.** The bandit's dual $g(\alpha)$ (left) and the paper's expression (right), with the dual's minimiser
-# $\alpha^*$ dashed in blue. The dual's minimum meets the brute-force constrained maximum (dotted); the paper's (orange)
-# lies at $0.255$, where the entropy is below the target.
+# $\alpha^*$ dashed in blue. The dual's minimum meets the brute-force constrained maximum (dotted). The paper's
+# minimiser (orange) lies at $0.255$, where the entropy is below the target.
 #
 # ## Experiment 2: dual gradient descent finds the exact multipliers
 #
-# A random 12-state, 3-action MDP, horizon $T = 8$, target $\bar{\mathcal H} = 0.5$ nats (45% of $\log 3$).
-# **Claims:** the exact solution meets every constraint with equality; the gradient of $g$ (computed by soft DP)
-# is the vector of entropy gaps, as Danskin's theorem says; no perturbed $\alpha$ gives a smaller dual value; and dual
-# gradient descent, with the inner soft problem solved exactly at each step, converges to the same $\alpha_t^*$.
+# A random 12-state, 3-action MDP, with horizon $T = 8$ and target $\bar{\mathcal H} = 0.5$ nats (46% of $\log 3$).
 #
-# *About the duality gap.* By the definition of (lagrangian), $g(\alpha) - \mathbb{E}_{\pi_\alpha}[\sum_t r_t] = \sum_t \alpha_t(\mathbb{E}_{\rho_t}[\mathcal H_t] - \bar{\mathcal H})$
-# for every $\alpha$ (checked below at an arbitrary $\alpha$). A zero gap at the solver's answer is therefore the same fact
-# as complementary slackness (every constraint with $\alpha_t > 0$ tight), not further evidence. What it gives is a *certificate*: $\pi_{\alpha^*}$ is feasible, and by weak
-# duality no feasible policy earns more than $g(\alpha^*)$, which $\pi_{\alpha^*}$ earns. The certificate rests on soft DP
-# maximising $L$ exactly (chapter 2's soft optimality, applied backwards in time). *Strong duality, independently:* on a smaller MDP (6 states, 3 actions,
-# $T = 4$, small enough for a dense solver), `K.solve_occupancy_program` hands the primal (constrained), written in
-# occupancy measures as in the argument above, to scipy's SLSQP: no soft DP, no multipliers. **Claim:** its optimum
-# equals $g(\alpha^*)$ of the bisection sweeps, at a feasible point, and its occupancy is that of $\pi_{\alpha^*}$.
+# **Claims.** The exact solution meets every constraint with equality. The gradient of $g$ (computed by soft DP) is the
+# vector of entropy gaps, as Danskin's theorem says. No perturbed $\alpha$ gives a smaller dual value. And dual gradient
+# descent, with the inner soft problem solved exactly at each step, converges to the same $\alpha_t^*$.
+#
+# *About the duality gap.* By the definition of (lagrangian),
+# $g(\alpha) - \mathbb{E}_{\pi_\alpha}[\sum_t r_t] = \sum_t \alpha_t(\mathbb{E}_{\rho_t}[\mathcal H_t] - \bar{\mathcal H})$
+# for every $\alpha$ (checked below at an arbitrary $\alpha$). So a zero gap at the solver's answer is the same fact as
+# complementary slackness (every constraint with $\alpha_t > 0$ tight), not further evidence. What it gives is a
+# *certificate*: $\pi_{\alpha^*}$ is feasible, and by weak duality no feasible policy earns more than $g(\alpha^*)$,
+# which $\pi_{\alpha^*}$ earns. The certificate rests on soft DP maximising $L$ exactly (chapter 2's soft optimality,
+# applied backwards in time).
+#
+# *Strong duality, independently.* A smaller MDP (6 states, 3 actions, $T = 4$) is small enough for a dense solver. On
+# it, `K.solve_occupancy_program` writes the primal (constrained) in occupancy measures, as in the argument above, and
+# hands it to scipy's SLSQP: no soft DP, no multipliers. **Claim:** its optimum equals $g(\alpha^*)$ of the bisection
+# sweeps, at a feasible point, and its occupancy is that of $\pi_{\alpha^*}$.
 
 # %%
 mdp = T.random_mdp(12, 3, gamma=0.9, seed=3, branching=4)
@@ -314,8 +341,8 @@ assert np.allclose(occupancy, small_exact.rho[:, :, None] * small_exact.pi, atol
 #
 # ## Experiment 3: the average meets the target, individual states do not have to
 #
-# **Claim:** at a fixed step the entropy of $\pi_t(\cdot|s)$ varies widely across states while its
-# $\rho_t$-weighted average equals $\bar{\mathcal H}$.
+# **Claim:** at a fixed step the entropy of $\pi_t(\cdot|s)$ varies widely across states (at $t = 3$, from 0.05 to
+# 0.86), while its $\rho_t$-weighted average equals $\bar{\mathcal H}$.
 
 # %%
 t = 3
@@ -330,6 +357,7 @@ ax.legend()
 plt.show()
 print(f"per-state entropy ranges over [{state_entropy.min():.3f}, {state_entropy.max():.3f}]; weighted mean {exact.rho[t] @ state_entropy:.6f}")
 assert state_entropy.max() - state_entropy.min() > 0.2 and abs(exact.rho[t] @ state_entropy - target) < 1e-8
+assert (round(state_entropy.min(), 2), round(state_entropy.max(), 2)) == (0.05, 0.86)  # "from 0.05 to 0.86", below
 
 # %% [markdown]
 # **Figure 3.3.** The entropy of $\pi_3(\cdot \mid s)$ in each of the 12 states, sorted; darker bars are states visited
@@ -337,12 +365,19 @@ assert state_entropy.max() - state_entropy.min() > 0.2 and abs(exact.rho[t] @ st
 #
 # ## Experiment 4: learned versus fixed temperature, from several starts
 #
-# Now the stationary version on a discounted MDP, run as SAC runs it but with plain gradient steps: each
-# iteration does one soft policy evaluation and improvement at the current $\alpha$, then *one* dual step.
-# **Claims:** with a moderate step the learned $\alpha$ converges to the exact stationary $\alpha^*$ and its entropy to
-# the target from starts $\alpha_0 = 0.01$, $1$ and $5$; with a large step the $\alpha$-parameterised update never
-# settles (it swings, bouncing off the projection at $\alpha = 0$), while the log-parameterised one at the same step
-# converges. Experiment 5 says why.
+# Now the stationary version, on a discounted MDP, run as SAC runs it but with plain gradient steps. Each iteration does
+# one soft policy evaluation and improvement at the current $\alpha$, then *one* dual step.
+#
+# A policy's *average entropy* here weights its entropy in each state by its normalised discounted state visitation,
+# $d(s) \propto \sum_t \gamma^t \Pr(s_t = s)$, from a uniform start distribution. The *exact stationary* $\alpha^*$
+# is the $\alpha$ at which chapter 2's soft-optimal policy for that $\alpha$ has average entropy $\bar{\mathcal H}$.
+# Bisection finds it (`K.stationary_alpha_star`). The dual steps are (dual-gradient), the *$\alpha$ form*, and
+# (log-temperature-step), the *log form*.
+#
+# **Claims.** With a moderate step, the learned $\alpha$ converges to the exact stationary $\alpha^*$, and its average
+# entropy to the target, from starts $\alpha_0 = 0.01$, $1$ and $5$. With a large step the $\alpha$ form never settles:
+# it swings, bouncing off the projection at $\alpha = 0$. The log form at the same step converges. Experiment 5 says
+# why.
 
 # %%
 stationary = T.random_mdp(10, 3, gamma=0.9, seed=0, branching=3)
@@ -379,20 +414,22 @@ assert osc.max() - osc.min() > 0.5 and osc.min() == 0.0  # the swing reaches the
 
 # %% [markdown]
 # **Figure 3.4.** Fixed and learned temperatures on the stationary MDP: $\alpha$ (left), the average entropy (middle)
-# and the return (right). The log-$\alpha$ runs settle on $\alpha^*$ from every start, the fixed ones miss the target,
-# and the $\alpha$ form at $\lambda = 3$ keeps swinging.
+# and the return (right). The log-$\alpha$ runs settle on $\alpha^*$ from every start, and the fixed ones miss the
+# target. The $\alpha$ form at $\lambda = 3$ keeps swinging.
 #
 # ## Experiment 5: where the step size breaks it
 #
-# Near $\alpha^*$ the plain update is the map $\alpha \mapsto \alpha - \lambda(\mathcal H(\alpha) - \bar{\mathcal H})$, with slope
-# $1 - \kappa$ at the fixed point, $\kappa = \lambda\,\mathcal H'(\alpha^*)$. For $\kappa < 1$ the error keeps its sign and shrinks;
-# for $1 < \kappa < 2$ it changes sign every step but still shrinks (overshoot); for $\kappa > 2$ it grows, and the
-# iteration is unstable. The log form is the same map in $\log\alpha$, with $\kappa = \lambda\,\alpha^* \mathcal H'(\alpha^*)$, the
-# slope of the entropy in $\log\alpha$: smaller here because $\alpha^* < 1$. **Claim:** sweeping $\lambda$ in both forms, the
-# truncated iteration of experiment 4 (one soft policy-iteration step per $\alpha$-step, not the exact soft-optimal
-# policy) shows no overshoot for
-# $\kappa < 1$, overshoot with convergence for $1 < \kappa < 2$, and a sustained swing for $\kappa > 2$; and experiment 4's step
-# $\lambda = 3$ has $\kappa > 2$ in the $\alpha$ form but $1 < \kappa < 2$ in the log form, which is why one swings and the other settles.
+# Near $\alpha^*$ the plain update is the map $\alpha \mapsto \alpha - \lambda(\mathcal H(\alpha) - \bar{\mathcal H})$.
+# Its slope at the fixed point is $1 - \kappa$, with $\kappa = \lambda\,\mathcal H'(\alpha^*)$. For $\kappa < 1$ the
+# error keeps its sign and shrinks; for $1 < \kappa < 2$ it changes sign every step but still shrinks (overshoot); for
+# $\kappa > 2$ it grows, and the iteration is unstable. The log form is the same map in $\log\alpha$, with
+# $\kappa = \lambda\,\alpha^* \mathcal H'(\alpha^*)$, the slope of the entropy in $\log\alpha$: smaller here, because
+# $\alpha^* < 1$.
+#
+# **Claims.** Sweep $\lambda$ in both forms, with the truncated iteration of experiment 4 (one soft policy-iteration
+# step per $\alpha$-step, not the exact soft-optimal policy). It shows no overshoot for $\kappa < 1$, overshoot with
+# convergence for $1 < \kappa < 2$, and a sustained swing for $\kappa > 2$. Experiment 4's step $\lambda = 3$ has
+# $\kappa > 2$ in the $\alpha$ form but $1 < \kappa < 2$ in the log form, which is why one swings and the other settles.
 
 # %%
 d_log_alpha = 1e-4  # H'(alpha*) by a central difference of the soft-optimal policy's entropy
@@ -440,18 +477,20 @@ for param, kappa, crossings, swing in sweep:
 # parameterisations.
 #
 # **Reading.** The oscillation is a property of the *step size* of truncated dual descent, not of the constrained
-# problem: the fixed point is the same, and the thresholds $\kappa = 1$ (overshoot) and $\kappa = 2$ (instability) of the
+# problem: the fixed point is the same. The thresholds $\kappa = 1$ (overshoot) and $\kappa = 2$ (instability) of the
 # linearised map hold in both parameterisations. The log form is no cure: with $\alpha^* > 1$ its $\kappa$ is the larger
-# one. These thresholds are for plain gradient steps; under Adam the step is not proportional to the gradient at
-# all (experiment 9).
+# one. These thresholds are for plain gradient steps; under Adam the step is not proportional to the gradient at all
+# (experiment 9).
 #
 # ## Experiment 6: parameterising by $\alpha$ or by $\log\alpha$
 #
-# The log form's steps in $\alpha$ are proportional to $\alpha$ ($\Delta\alpha \approx -\lambda\alpha(\mathcal H - \bar{\mathcal H})$), the additive
-# form's are not. **Claim:** at a small step ($\lambda = 0.2$) both forms converge to the same $\alpha^*$ from $\alpha_0 = 0.01$
-# and from $\alpha_0 = 5$. From $0.01$ the additive form gets within 1% of $\alpha^*$ in less than half the iterations
-# of the log form. From $5$ the log form's first step is more than twice as large, but it slows as $\alpha$ falls, and
-# the two forms arrive within 10% of each other's iteration count.
+# The log form's steps in $\alpha$ are proportional to $\alpha$
+# ($\Delta\alpha \approx -\lambda\alpha(\mathcal H - \bar{\mathcal H})$); the $\alpha$ form's are not.
+#
+# **Claims.** At a small step ($\lambda = 0.2$) both forms converge to the same $\alpha^*$ from $\alpha_0 = 0.01$ and
+# from $\alpha_0 = 5$. From $0.01$ the $\alpha$ form gets within 1% of $\alpha^*$ in less than half the iterations of
+# the log form. From $5$ the log form's first step is more than twice as large. But it slows as $\alpha$ falls, and the
+# two forms arrive within 10% of each other's iteration count.
 
 # %%
 fig, ax = plt.subplots(figsize=(7, 3.5))
@@ -482,7 +521,7 @@ assert abs(within_1pct["log_alpha", 5.0] - within_1pct["alpha", 5.0]) <= 0.1 * w
 # ## Experiment 7: complementary slackness
 #
 # **Claim:** a target the greedy policy already satisfies ($\bar{\mathcal H} \le 0$ for discrete actions) makes the
-# constraint inactive: the exact multipliers are 0, and dual descent drives $\alpha$ to 0, recovering ordinary RL.
+# constraint inactive. The exact multipliers are 0, and dual descent drives $\alpha$ to 0, recovering ordinary RL.
 
 # %%
 inactive = K.solve_finite_horizon(mdp, horizon, target=-0.5)
@@ -494,14 +533,17 @@ assert np.all(inactive.alphas == 0) and np.all(inactive_hist[-1] == 0) and stati
 # %% [markdown]
 # ## Experiment 8: which targets can be reached
 #
-# **Discrete actions.** A common choice for discrete SAC is $\bar{\mathcal H} = 0.98 \log|A|$ (Christodoulou, "Soft Actor-Critic
-# for Discrete Action Settings", 2019). With $|A| = 2$ that leaves 2%
-# of slack, and chapter 2 showed the largest *reachable* average entropy can lie below $\log|A|$: where an episode can
-# end, the soft-optimal policy at large $\alpha$ prefers states with more future entropy. If the target is above what
-# any $\alpha$ reaches, the dual gradient never changes sign and $\alpha$ grows without bound.
-# **Claims:** on a two-action MDP with a terminal state, the soft-optimal policy's average entropy stays below
-# $0.98\log 2$ for every $\alpha$ from $0.1$ to $10^6$ (its largest value, over a grid and by `K.stationary_alpha_star`'s search);
-# so $0.98\log 2$ sends $\alpha$ past $10^3$ and still rising, while $0.5\log 2$ settles on its target.
+# **Discrete actions.** A common choice for discrete SAC is $\bar{\mathcal H} = 0.98 \log|A|$ (Christodoulou, "Soft
+# Actor-Critic for Discrete Action Settings", 2019). That leaves 2% of slack (with $|A| = 2$, 0.014 nats). Chapter 2
+# showed that, where episodes can end, more $\alpha$ can mean *less* entropy. On some MDPs, like the one below, no
+# $\alpha$ we tried reaches $0.98\log|A|$. Where an episode can end, the soft-optimal policy at large $\alpha$ prefers
+# states with more future entropy. If the target is above what any $\alpha$ reaches, the dual
+# gradient never changes sign, and $\alpha$ grows without bound.
+#
+# **Claims.** On a two-action MDP with a terminal state, the soft-optimal policy's average entropy stays below
+# $0.98\log 2$ at every $\alpha$ of a grid from $0.1$ to $10^6$, and `K.stationary_alpha_star`'s search finds no
+# $\alpha$ that reaches it. So $0.98\log 2$ sends $\alpha$ past $10^3$ and still rising, while $0.5\log 2$
+# settles on its target.
 
 # %%
 two_actions = T.random_mdp(10, 2, gamma=0.9, seed=1, branching=3, n_terminal=1)
@@ -542,12 +584,14 @@ assert high["alpha"][-1] > 1e3 and np.all(np.diff(high["alpha"][10:]) > 0) and a
 # value (dotted), and $\alpha$ keeps growing.
 #
 # **Continuous actions.** A Gaussian's entropy is unbounded above, but SAC's policy is a tanh-squashed Gaussian, whose
-# actions live in $(-1, 1)^d$ in normalised units. Any density there has entropy at most the log-volume $d \log 2$
-# (the uniform density), and the tanh-Gaussian, whose dimensions are independent, gets at most $d$ times the best
-# one-dimensional value. **Claims:** the quadrature of `K.squashed_gaussian_entropy` agrees with a Monte Carlo estimate
-# from `softac.distributions.squashed_sample`; its maximum per dimension lies below $\log 2$; and it runs from below
-# $-1$ (small $\sigma$) to above it, so by continuity $\bar{\mathcal H} = -\dim(A)$ is reachable and a target above the
-# maximum is not, for any $\alpha$. (In environment units every bound shifts by $\sum_i \log(\text{half-width}_i)$.)
+# actions live in $(-1, 1)^d$ in normalised units. Any density there has entropy at most the log-volume $d \log 2$ (the
+# uniform density). The tanh-Gaussian's dimensions are independent, so it gets at most $d$ times the best
+# one-dimensional value.
+#
+# **Claims.** The quadrature of `K.squashed_gaussian_entropy` agrees with a Monte Carlo estimate from
+# `softac.distributions.squashed_sample`. The entropy per dimension peaks below $\log 2$, and runs from below $-1$
+# (small $\sigma$) to above $-1$. So by continuity $\bar{\mathcal H} = -\dim(A)$ is reachable, and a target above the
+# maximum is not, for any $\alpha$. In environment units every bound shifts by $\sum_i \log(\text{half-width}_i)$.
 
 # %%
 stds = np.logspace(-1.5, 1, 60)
@@ -581,18 +625,24 @@ assert f"{best:.3f}" == "0.684", "update the bound quoted in the summary"
 #
 # ## Experiment 9: the temperature step under Adam
 #
-# Everything so far took plain gradient steps. SAC, and softac, run Adam on (log-temperature-loss) with
-# $\lambda = 3\cdot10^{-4}$ and a minibatch of $B = 256$. **Claims**, all about Adam:
-# (a) the summed loss and the mean loss give the same $\log\alpha$ after 1000 steps, while under plain gradient descent
-# the sum moves $\log\alpha$ exactly $B$ times as far. Both hold to float32 rounding: each step rounds $\log\alpha$ once,
-# by at most $u = 2^{-24}$ of its size, so 1000 steps can move the two runs at most $2 \cdot 1000\,u$ of it apart.
-# (b) With a gradient of mean $\mu$ and noise $\sigma$, the step is about $\lambda\,\mu/\sqrt{\mu^2+\sigma^2}$ at any scale of the
-# gradient: about $\lambda$ once $\mu \gg \sigma$, however large $\mu$ is.
-# (c) On the stationary MDP of experiment 4, with the entropy estimated from 256 sampled states and actions, $\log\alpha$
-# first moves at nearly $\lambda$ per update from each of $\alpha_0 = 0.05$, $1$ and $5$, so it needs at least
-# $|\log(\alpha_0/\alpha^*)|/\lambda$ updates. Then it stays in a narrow band around $\log\alpha^*$, with the average entropy on target
-# (the "noise around the target" regime). Plain gradient descent at the same $\lambda$ from $\alpha_0 = 5$ is still more than
-# 0.3 away in $\log\alpha$ when Adam arrives.
+# Everything so far took plain gradient steps. SAC, and softac, run Adam on (log-temperature-loss), with
+# $\lambda = 3\cdot10^{-4}$ and a minibatch of $B = 256$.
+#
+# **Claims**, all about Adam:
+#
+# (a) The summed loss and the mean loss give the same $\log\alpha$ after 1000 steps. Under plain gradient descent, the
+# sum moves $\log\alpha$ exactly $B$ times as far. Both hold to float32 rounding. Each step rounds $\log\alpha$ once, by
+# at most $u = 2^{-24}$ of its size, so 1000 steps can move the two runs at most $2 \cdot 1000\,u$ of it apart.
+#
+# (b) Take a gradient of mean $\mu$ and noise $\sigma$. The step is about $\lambda\,\mu/\sqrt{\mu^2+\sigma^2}$, at any
+# scale of the gradient. So it is about $\lambda$ once $\mu \gg \sigma$, however large $\mu$ is.
+#
+# (c) Take the stationary MDP of experiment 4, with the entropy estimated from 256 sampled states and actions. From each
+# of $\alpha_0 = 0.05$, $1$ and $5$, $\log\alpha$ first moves at nearly $\lambda$ per update. Adam's step is capped at
+# about $\lambda$, as (b) shows, so reaching $\alpha^*$ takes at least $|\log(\alpha_0/\alpha^*)|/\lambda$ updates. Then
+# $\log\alpha$ stays in a narrow band around $\log\alpha^*$, with the average entropy on target (the "noise around the
+# target" regime). Plain gradient descent at the same $\lambda$, from $\alpha_0 = 5$, is still more than 0.3 away in
+# $\log\alpha$ when Adam arrives.
 
 # %%
 torch.manual_seed(0)
@@ -684,22 +734,32 @@ assert round(least_updates_from_5, -2) == 7800
 # Adam reaches $\alpha^*$ from every start, while plain steps from $5$ lag behind.
 #
 # **Reading.** Under Adam the temperature does not follow (log-temperature-step). Far from the target it moves at a
-# fixed rate, about $\lambda$ in $\log\alpha$ per update, so reaching $\alpha^*$ takes at least $|\log(\alpha_0/\alpha^*)|/\lambda$ updates
-# (about 7,800 from $\alpha_0 = 5$ at $\lambda = 3\cdot10^{-4}$), and the entropy gap's size does not speed it up. Near the target the minibatch
-# noise dominates the mean gradient and the step shrinks with the gap: there the behaviour is a noisy equilibrium
-# around $\alpha^*$. Whether the gradient's scale matters is a question about the optimiser: under plain gradient
-# descent the step is $\lambda(\mathcal H - \bar{\mathcal H})$, and a sum over the batch multiplies it by $B$; under Adam neither
-# changes anything. The MDP here has an exact critic and policy; in SAC both are learned and lag behind $\alpha$.
+# fixed rate, about $\lambda$ in $\log\alpha$ per update. So reaching $\alpha^*$ takes at least
+# $|\log(\alpha_0/\alpha^*)|/\lambda$ updates: about 7,800 from $\alpha_0 = 5$ at $\lambda = 3\cdot10^{-4}$. The size of
+# the entropy gap does not speed it up. Near the target the minibatch noise dominates the mean gradient, and the step
+# shrinks with the gap: there the behaviour is a noisy equilibrium around $\alpha^*$.
+#
+# Whether the gradient's scale matters is a question about the optimiser. Under plain gradient descent the step is
+# $\lambda(\mathcal H - \bar{\mathcal H})$, and a sum over the batch multiplies it by $B$. Under Adam neither the scale
+# nor the sum changes anything. The MDP here has an exact critic and policy; in SAC both are learned and lag behind
+# $\alpha$.
 #
 # ## Experiment 10: what the Pendulum runs show
 #
 # Chapter 4 trains SAC on Pendulum-v1 for 15k steps with five seeds, all from $\alpha_0 = 1$, and records $\alpha$ at
-# every evaluation, every 1000 steps (the run plan's experiment `ch04-pendulum-15k`, read through `softac.lab.runs`; its
-# results are in `book/results/pendulum/`). Updates start after the random phase. **Claims, computed from those runs:** on every seed $\alpha$ falls at every evaluation after the random phase. Over the
-# first 1000 updates $\log\alpha$ falls at 0.9 to 1.0 times the learning rate per update, Adam's cap (experiment 9:
-# the entropy is above its target, so the gradient keeps its sign). Over the last 3000 updates the rate has slowed
-# to less than half of that: under Adam a step below the cap means that the minibatch entropy gaps no longer agree,
-# their mean having shrunk against their spread. It is still falling over the last 1000 updates, at more than 5% of the cap, so no run has settled by 15k steps.
+# every evaluation, every 1000 steps. Updates start after a random phase of 5,000 steps (`SACConfig.random_steps`), so
+# 15k steps give 10k updates. The runs are the run plan's experiment `ch04-pendulum-15k`, read through
+# `softac.lab.runs`; their results are in `book/results/pendulum/`.
+#
+# **Claims, computed from those runs.** On every seed, $\alpha$ falls at every evaluation after the random phase. Over
+# the first 1000 updates, $\log\alpha$ falls at 0.9 to 1.0 times the learning rate per update. Over the last 3000
+# updates the rate has slowed to less than half of that. $\log\alpha$ is still falling over the last 1000 updates, at
+# more than 0.05 times the learning rate, so no run has settled by 15k steps.
+#
+# *Why these rates.* One learning rate per update is Adam's cap (experiment 9). It is reached while every minibatch
+# gradient has the same sign and a steady size, as early on, when the entropy is well above its target. Under Adam, a
+# step below the cap means the gradient is no longer steady. Either the minibatch gaps disagree, or the gap has shrunk
+# while $\sqrt{\hat v_k}$, averaged over about 1000 updates, still remembers larger early gradients.
 
 # %%
 plan = load_plan()
@@ -736,32 +796,38 @@ else:
 # $-\lambda$ per update (dashed). The runs follow the cap at first, then slow down, and are still falling at 10k
 # updates.
 #
-# **Reading.** In 10k updates Adam can move $\log\alpha$ by at most about $10^4\lambda = 3$, so from $\alpha_0 = 1$ no run can get
-# below about $e^{-3} \approx 0.05$. The recorded runs start at the cap, then slow down, as experiment 9's runs do when
-# they near $\alpha^*$, but they are still falling at the end. These data therefore show an approach that may be
-# ending, not noise around a target, and nothing about independence from the start (every run starts at 1);
-# experiment 9 shows both, but on a finite MDP with an exact critic and policy. Whether SAC's $\alpha$ settles on Pendulum
-# needs longer runs than chapter 4's.
+# **Reading.** In 10k updates Adam can move $\log\alpha$ by at most about $10^4\lambda = 3$, so from $\alpha_0 = 1$ no
+# run can get below about $e^{-3} \approx 0.05$. The recorded runs start at the cap, then slow down, as experiment 9's
+# runs do when they near $\alpha^*$. But they are still falling at the end, and under Adam a slower step need not mean
+# a nearer target (*Why these rates*, above). These data therefore show an approach that may be ending, not noise
+# around a target. Nor do they show anything about independence from the start, since every run starts at 1.
+# Experiment 9 shows both, but on a finite MDP with an exact critic and policy. Whether SAC's $\alpha$ settles on
+# Pendulum needs longer runs than chapter 4's.
 #
-# ## What the measurements support
+# ## What we learned
 #
-# * The dual of the entropy-constrained problem is $g(\alpha) = \mathbb{E}[r - \alpha\log\pi^*_\alpha] - \alpha\bar{\mathcal H}$; its slope is the entropy
-#   gap. The SAC paper's expression for $\alpha^*$, which leaves out $\mathbb{E}[r]$, has a different minimiser (0.255 against
-#   0.483 on the bandit of experiment 1, where the brute-force constrained maximum confirms the dual's).
-# * On finite-horizon tabular MDPs the multipliers found by bisection sweeps meet every constraint, minimise $g$
-#   against perturbations, and are reached by dual gradient descent (to $10^{-6}$ here; `tests/test_temperature.py`
-#   checks nine random MDPs). The zero duality gap is a certificate of optimality given feasibility, not an
-#   independent measurement; the independent one is the occupancy-measure program, solved without soft DP, whose
-#   optimum is $g(\alpha^*)$ (one MDP here, three in the tests).
-# * Truncated dual descent with plain steps converges to the exact stationary $\alpha^*$ from starts on both sides; it
-#   overshoots once $\kappa = \lambda\,\mathcal H' > 1$ and is unstable once $\kappa > 2$, in either parameterisation.
-# * Under Adam the step is about $\lambda$ per update in $\log\alpha$ until the entropy is near its target, and the loss's
-#   scale (sum or mean) does not matter; with minibatch noise the temperature then stays in a narrow band around
-#   $\alpha^*$ (experiment 9, exact critic and policy).
-# * An unreachable target is not a tuning problem but a bug: $\alpha$ diverges. For continuous actions $-\dim(A)$ lies
-#   well inside what a tanh-Gaussian reaches (up to $0.684\,d$ nats in normalised units, below the box's $d\log 2$).
-# * Not shown: whether SAC's $\alpha$ settles on Pendulum (the recorded runs end still falling), and how a learned,
-#   lagging critic changes the picture.
+# * **The temperature is the Lagrange multiplier of an entropy constraint.** The dual is
+#   $g(\alpha) = \mathbb{E}[r - \alpha\log\pi^*_\alpha] - \alpha\bar{\mathcal H}$, and its slope is the entropy gap. The
+#   SAC paper's expression for $\alpha^*$ leaves out $\mathbb{E}[r]$ and has a different minimiser. On the bandit of
+#   experiment 1 it is 0.255 against the dual's 0.483, and $g$ at 0.483 equals the brute-force constrained maximum
+#   (to $10^{-3}$).
+# * **On finite-horizon MDPs, dual descent finds the exact multipliers.** The multipliers from bisection sweeps meet
+#   every constraint and minimise $g$ against perturbations. Dual gradient descent reaches them, to $10^{-6}$ here.
+#   `tests/test_temperature.py` checks the descent on nine random MDPs and the perturbations on three. The zero
+#   duality gap is a certificate of optimality given feasibility, not an independent measurement. The independent
+#   one is the occupancy-measure program, solved without soft DP: its optimum is $g(\alpha^*)$ (one MDP here, three in
+#   the tests).
+# * **With plain gradient steps, stability is a matter of step size.** Truncated dual descent converges to the exact
+#   stationary $\alpha^*$ from starts on both sides. It overshoots once $\kappa = \lambda\,\mathcal H' > 1$ and is
+#   unstable once $\kappa > 2$, in the $\alpha$ form and in the log form.
+# * **Under Adam, $\log\alpha$ moves about $\lambda$ per update while its gradient is steady, whatever the gap's
+#   size.** The loss's scale (sum or mean) does not matter. A slower step means the gradient is no longer steady, not
+#   necessarily that $\alpha$ is near $\alpha^*$. With minibatch noise the temperature ends in a narrow band around
+#   $\alpha^*$ (experiment 9, with an exact critic and policy). Not shown: whether SAC's $\alpha$ settles on Pendulum
+#   (the recorded runs end still falling), and how a learned, lagging critic changes the picture.
+# * **An unreachable target is not a tuning problem but a bug: $\alpha$ diverges.** For continuous actions, $-\dim(A)$
+#   lies well inside what a tanh-Gaussian reaches. That is up to $0.684\,d$ nats in normalised units, below the box's
+#   $d\log 2$.
 #
 # ## Exercises
 #
