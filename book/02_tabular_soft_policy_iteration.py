@@ -122,6 +122,27 @@
 # soft value iteration, whenever it converges, can only land on this $Q^*$. (For $\gamma < 1$ it does converge: the
 # log-sum-exp backup is also a $\gamma$-contraction, which we do not prove here.) $\square$
 #
+# ## The algorithms
+#
+# | **Algorithm 2.1.** Soft policy iteration (`T.soft_policy_iteration`) |
+# |:---|
+# | Given a finite MDP and a temperature $\alpha > 0$. Start from the uniform policy $\pi_0$. |
+# | **for** $k = 0, 1, 2, \ldots$ **do** |
+# | &emsp; **evaluate:** solve eq. (soft-bellman) exactly for $Q^{\pi_k}$ (one linear solve) |
+# | &emsp; **improve:** $\pi_{k+1}(\cdot \mid s) \propto e^{Q^{\pi_k}(s, \cdot)/\alpha}$, eq. (soft-improvement) |
+# | &emsp; **stop** when $\pi_{k+1}$ differs from $\pi_k$ by less than `tol` in every entry |
+# | **end for** |
+#
+# | **Algorithm 2.2.** Soft value iteration (`T.soft_value_iteration`) |
+# |:---|
+# | Given a finite MDP and $\alpha > 0$. Start from $Q = 0$. |
+# | **repeat** $Q \leftarrow r + \gamma P\, \alpha \log \sum_a e^{Q/\alpha}$ (0 at terminal states), eq. (soft-optimal-value) |
+# | **until** one sweep changes $Q$ by less than `tol`; the policy is then $\propto e^{Q/\alpha}$ |
+#
+# Policy iteration takes few, expensive steps (a linear solve each); value iteration takes many cheap ones. The theorem
+# above says where policy iteration ends, and that value iteration, when it converges, ends there too. Experiment 3
+# runs both.
+#
 # ## The code
 #
 # `softac.tabular` implements the equations directly: eq. (soft-state-value), eq. (soft-bellman) and
@@ -219,11 +240,12 @@ assert smallest_gain >= -1e-9
 # ## Experiment 3: policy iteration and value iteration meet at one fixed point
 #
 # Step (4) of the proof says eq. (soft-optimal-value) has one solution, so two algorithms that solve it by different
-# routes must agree once both converge. Policy iteration solves linear systems and improves the policy; value iteration never forms a
-# policy and iterates the soft maximum.
+# routes must agree once both converge. Policy iteration solves linear systems and improves the policy; value
+# iteration never forms a policy and iterates the soft maximum.
 #
 # **Claim:** soft PI and soft VI give the same $Q^*$ and the same optimal policy, both to $10^{-8}$. In particular,
-# PI's $\pi^*$ equals the Boltzmann policy of VI's $Q^*$, computed from VI's fixed point alone.
+# PI's $\pi^*$ equals the Boltzmann policy of VI's $Q^*$, computed from VI's fixed point alone. On every MDP and
+# temperature, policy iteration needs fewer evaluations than value iteration needs sweeps.
 #
 # Checking that PI's $\pi^*$ is the softmax of PI's *own* $Q$ would prove nothing: that is true by construction,
 # since it is PI's stopping rule.
@@ -241,6 +263,7 @@ gaps = np.array(gaps)
 print(f"max |Q_PI - Q_VI| = {gaps[:, 0].max():.2e};  max |pi_PI - softmax(Q_VI / alpha)| = {gaps[:, 1].max():.2e}")
 print(f"policy iteration took {gaps[:, 2].mean():.1f} evaluations on average, value iteration {gaps[:, 3].mean():.0f} sweeps")
 assert gaps[:, 0].max() < 1e-8 and gaps[:, 1].max() < 1e-8
+assert np.all(gaps[:, 2] < gaps[:, 3])  # fewer evaluations than sweeps, on every MDP and temperature
 
 # %% [markdown]
 # ## Experiment 4: as $\alpha \to 0$, soft becomes ordinary

@@ -163,14 +163,31 @@
 # In this chapter, statements about (dual-gradient) and (log-temperature-step) are about plain gradient descent;
 # statements about SAC's step are about Adam.
 #
+# Algorithm 3.1 puts the pieces together on a finite MDP, as experiments 4 to 8 run it (`K.stationary_dual_descent`,
+# shown below).
+# SAC's update (chapter 4, Algorithm 4.1) does the same with learned networks, one minibatch at a time, and Adam.
+#
+# | **Algorithm 3.1.** Truncated dual descent on $\alpha$, the tabular analogue of SAC's temperature step |
+# |:---|
+# | Given a target $\bar{\mathcal H}$, a step size $\lambda$ and a start $\alpha_0$. Start from the uniform policy $\pi$. |
+# | **for** $k = 0, 1, 2, \ldots$ **do** |
+# | &emsp; **evaluate** $\pi$ at the current $\alpha$: $Q^\pi$, chapter 2's eq. (soft-bellman) |
+# | &emsp; **improve** once: $\pi(\cdot \mid s) \propto e^{Q^\pi(s, \cdot)/\alpha}$, chapter 2's eq. (soft-improvement) |
+# | &emsp; **measure** the average entropy $\mathcal H(\pi)$ over the states the policy visits |
+# | &emsp; **step** $\alpha$ once: eq. (dual-gradient), or eq. (log-temperature-step) in the log form |
+# | **end for** |
+#
+# Nothing waits for the inner problem to be solved: $\pi$ gets one improvement per step of $\alpha$. That is what
+# "truncated" means, and it is why the step size matters (experiment 5).
+#
 # **Target entropy.** For continuous actions SAC uses $\bar{\mathcal H} = -\dim(A)$ nats; differential entropy can be
 # negative. Here $\log\pi$ is measured in normalised action units, $a \in [-1, 1]^d$, as softac does throughout (chapter
 # 4). A density on $(-1, 1)^d$ has entropy at most its log-volume $d \log 2$, so a target above that is unreachable
 # (experiment 8). For discrete actions the maximum is $\log|A|$, and a target is a fraction of it.
 #
 # **The code.** Below, from `softac.temperature`: the two losses, the plain dual step, soft DP (soft-q-recursion) and
-# the dual (dual-function). Then comes the temperature loss that SAC's update calls (`softac.sac`, chapter 4), which is
-# (log-temperature-loss) again.
+# the dual (dual-function); Algorithm 3.1. Then comes the temperature loss that SAC's update calls (`softac.sac`,
+# chapter 4), which is (log-temperature-loss) again.
 
 # %%
 import json
@@ -191,7 +208,8 @@ from softac.sac import SAC, SACConfig
 from softac.lab.show import source
 
 QUICK = quick_mode()
-for fn in (K.temperature_loss, K.log_temperature_loss, K.dual_step, K.finite_horizon_soft_dp, K.dual_function, SAC.temperature_loss):
+for fn in (K.temperature_loss, K.log_temperature_loss, K.dual_step, K.finite_horizon_soft_dp, K.dual_function,
+           K.stationary_dual_descent, SAC.temperature_loss):
     display(source(fn))
 print("Box(6) target:", K.target_entropy(spaces.Box(-1, 1, (6,))), "  Discrete(4), fraction 0.5:", round(K.target_entropy(spaces.Discrete(4)), 4))
 
