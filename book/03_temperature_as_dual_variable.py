@@ -766,8 +766,7 @@ assert round(least_updates_from_5, -2) == 7800
 #
 # Chapter 4 trains SAC on Pendulum-v1 for 15k steps with five seeds, all from $\alpha_0 = 1$, and records $\alpha$ at
 # every evaluation, every 1000 steps. Updates start after a random phase of 5,000 steps (`SACConfig.random_steps`), so
-# 15k steps give 10k updates. The runs are the run plan's experiment `ch04-pendulum-15k`, read through
-# `softac.lab.runs`; their results are in `book/results/pendulum/`.
+# 15k steps give 10k updates. Where the runs come from is in the Reproducibility notes.
 #
 # **Claims, computed from those runs.** On every seed, $\alpha$ falls at every evaluation after the random phase. Over
 # the first 1000 updates, $\log\alpha$ falls at 0.9 to 1.0 times the learning rate per update. Over the last 3000
@@ -851,3 +850,18 @@ else:
 #
 # In `exercises/ch03_temperature.py`: `temperature_loss` (log-alpha form), `dual_step`, `alpha_by_bisection`.
 # Grade them with `softac grade ch03`.
+#
+# ## Reproducibility notes
+#
+# **Everything but experiment 10 is computed when the notebook runs**, from finite MDPs with fixed seeds, in float64
+# (experiment 9's Adam runs in float32, as torch's optimiser does). Quick mode (`SOFTAC_QUICK=1`, as the tests run it)
+# makes the grids and runs smaller: experiment 1's grid of the simplex has a spacing of 1/1,000 instead of 1/2,000,
+# experiment 2's dual descent takes 300 steps instead of 800, experiment 8's runs 200 instead of 300, and experiment
+# 9(c) takes 2,000 updates at ten times SAC's learning rate instead of 15,000 at SAC's own. Every claim's assert runs
+# in both modes.
+#
+# **Experiment 10 reads committed runs.** They are the run plan's experiment `ch04-pendulum-15k` (`book/runs.toml`):
+# chapter 4's five Pendulum-v1 seeds with `SACConfig()`, 15k steps each, evaluated every 1,000 steps. The cell reads
+# them through `softac.lab.runs` from `book/results/pendulum/` and trains nothing; chapter 4's Reproducibility notes
+# say which update and which machine made them. The cell checks that the runs used `SACConfig()` unchanged, and takes
+# from it the learning rate, the random phase and the updates per step that turn evaluation steps into updates.
