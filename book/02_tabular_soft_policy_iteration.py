@@ -136,11 +136,11 @@
 # | **Algorithm 2.2.** Soft value iteration (`T.soft_value_iteration`) |
 # |:---|
 # | Given a finite MDP and $\alpha > 0$. Start from $Q = 0$. |
-# | **repeat** $Q \leftarrow r + \gamma P\, \alpha \log \sum_a e^{Q/\alpha}$ (0 at terminal states), eq. (soft-optimal-value) |
+# | **repeat** $Q \leftarrow r + \gamma P V$, with $V(s) = \alpha \log \sum_a e^{Q(s,a)/\alpha}$ and $V = 0$ at terminal states: eq. (soft-optimal-value) |
 # | **until** one sweep changes $Q$ by less than `tol`; the policy is then $\propto e^{Q/\alpha}$ |
 #
 # Policy iteration takes few, expensive steps (a linear solve each); value iteration takes many cheap ones. The theorem
-# above says where policy iteration ends, and that value iteration, when it converges, ends there too. Experiment 3
+# above says where policy iteration converges, and that value iteration, when it converges, ends there too. Experiment 3
 # runs both.
 #
 # ## The code
@@ -245,7 +245,8 @@ assert smallest_gain >= -1e-9
 #
 # **Claim:** soft PI and soft VI give the same $Q^*$ and the same optimal policy, both to $10^{-8}$. In particular,
 # PI's $\pi^*$ equals the Boltzmann policy of VI's $Q^*$, computed from VI's fixed point alone. On every MDP and
-# temperature, policy iteration needs fewer evaluations than value iteration needs sweeps.
+# temperature, policy iteration needs fewer evaluations than value iteration needs sweeps (PI to its default `tol`,
+# VI to $10^{-12}$).
 #
 # Checking that PI's $\pi^*$ is the softmax of PI's *own* $Q$ would prove nothing: that is true by construction,
 # since it is PI's stopping rule.
@@ -372,7 +373,8 @@ assert reach[1e-3][0] > 0.999 and reach[0.0][0] == 1.0
 #
 # The solution is unique (step 4 of the proof), so at $\alpha^*$ the guess *is* $Q^*$. The soft-optimal policy is then
 # uniform in every live state, for any slip probability. Below $\alpha^*$ the goal's reward outweighs the future
-# entropy that entering it gives up, and the policy heads for it. Above $\alpha^*$ the forfeit wins, and the policy steers *away* from the goal,
+# entropy that entering it gives up, and the policy heads for it. Above $\alpha^*$ the forfeit wins, and the policy
+# steers *away* from the goal,
 # which makes it less uniform again.
 #
 # As $\alpha \to \infty$ the reward stops mattering: dividing eq. (soft-optimal-value) by $\alpha$ shows that

@@ -108,7 +108,8 @@
 #
 # **What the SAC paper writes.** Haarnoja et al. ("Soft Actor-Critic Algorithms and Applications", 2018) solve the last
 # step first, and define
-# $\alpha_T^* = \arg\min_{\alpha_T} \mathbb{E}_{\pi_T^*}\big[-\alpha_T \log \pi_T^*(a_T \mid s_T; \alpha_T) - \alpha_T \bar{\mathcal H}\big]$.
+# $\alpha_T^* = \arg\min_{\alpha_T} \mathbb{E}_{\pi_T^*}\big[-\alpha_T \log \pi_T^*(a_T \mid s_T; \alpha_T) - \alpha_T
+# \bar{\mathcal H}\big]$.
 # That expression is not $g$ of (dual-function): it leaves out $\mathbb{E}_{\pi^*_\alpha}[r]$, which depends on $\alpha$
 # through $\pi^*_\alpha$. Its derivative is $(\mathcal H - \bar{\mathcal H}) + \alpha\, \mathcal H'(\alpha)$, not the
 # $\mathcal H - \bar{\mathcal H}$ of (alpha-star). So its minimiser sits where the entropy is still *below* the target
@@ -164,21 +165,21 @@
 # statements about SAC's step are about Adam.
 #
 # Algorithm 3.1 puts the pieces together on a finite MDP, as experiments 4 to 8 run it (`K.stationary_dual_descent`,
-# shown below).
-# SAC's update (chapter 4, Algorithm 4.1) does the same with learned networks, one minibatch at a time, and Adam.
+# shown below). SAC's update (chapter 4, Algorithm 4.1) does the same with learned networks, one minibatch at a time,
+# and Adam.
 #
-# | **Algorithm 3.1.** Truncated dual descent on $\alpha$, the tabular analogue of SAC's temperature step |
+# | **Algorithm 3.1.** Truncated dual descent on $\alpha$, the tabular analogue of SAC's temperature step (`K.stationary_dual_descent`) |
 # |:---|
 # | Given a target $\bar{\mathcal H}$, a step size $\lambda$ and a start $\alpha_0$. Start from the uniform policy $\pi$. |
 # | **for** $k = 0, 1, 2, \ldots$ **do** |
-# | &emsp; **evaluate** $\pi$ at the current $\alpha$: $Q^\pi$, chapter 2's eq. (soft-bellman) |
+# | &emsp; **evaluate:** $\pi$ at the current $\alpha$, $Q^\pi$, chapter 2's eq. (soft-bellman) |
 # | &emsp; **improve** once: $\pi(\cdot \mid s) \propto e^{Q^\pi(s, \cdot)/\alpha}$, chapter 2's eq. (soft-improvement) |
-# | &emsp; **measure** the average entropy $\mathcal H(\pi)$ over the states the policy visits |
+# | &emsp; **measure:** $\mathcal H(\pi)$, the entropy weighted by $\pi$'s discounted state visitation from a uniform start (experiment 4) |
 # | &emsp; **step** $\alpha$ once: eq. (dual-gradient), or eq. (log-temperature-step) in the log form |
 # | **end for** |
 #
 # Nothing waits for the inner problem to be solved: $\pi$ gets one improvement per step of $\alpha$. That is what
-# "truncated" means, and it is why the step size matters (experiment 5).
+# "truncated" means. As with any plain gradient step, the step size then decides whether $\alpha$ settles (experiment 5).
 #
 # **Target entropy.** For continuous actions SAC uses $\bar{\mathcal H} = -\dim(A)$ nats; differential entropy can be
 # negative. Here $\log\pi$ is measured in normalised action units, $a \in [-1, 1]^d$, as softac does throughout (chapter
@@ -285,7 +286,8 @@ assert (f"{alpha_paper_exact:.3f}", f"{alpha_root:.3f}") == ("0.255", "0.483"), 
 # descent, with the inner soft problem solved exactly at each step, converges to the same $\alpha_t^*$.
 #
 # *About the duality gap.* By the definition of (lagrangian),
-# $g(\alpha) - \mathbb{E}_{\pi_\alpha}[\sum_t r_t] = \sum_t \alpha_t(\mathbb{E}_{\rho_t}[\mathcal H_t] - \bar{\mathcal H})$
+# $g(\alpha) - \mathbb{E}_{\pi_\alpha}[\sum_t r_t] = \sum_t \alpha_t(\mathbb{E}_{\rho_t}[\mathcal H_t] - \bar{\mathcal
+# H})$
 # for every $\alpha$ (checked below at an arbitrary $\alpha$). So a zero gap at the solver's answer is the same fact as
 # complementary slackness (every constraint with $\alpha_t > 0$ tight), not further evidence. What it gives is a
 # *certificate*: $\pi_{\alpha^*}$ is feasible, and by weak duality no feasible policy earns more than $g(\alpha^*)$,
@@ -853,8 +855,9 @@ else:
 #
 # ## Reproducibility notes
 #
-# **Everything but experiment 10 is computed when the notebook runs**, from finite MDPs with fixed seeds, in float64
-# (experiment 9's Adam runs in float32, as torch's optimiser does). Quick mode (`SOFTAC_QUICK=1`, as the tests run it)
+# **Everything but experiment 10 is computed when the notebook runs**, with fixed seeds, in float64. The exceptions use
+# torch tensors of its default dtype: experiment 8's Monte Carlo check and experiment 9(a)-(b) run in float32.
+# Experiment 9(c)'s Adam steps a float64 $\log\alpha$. Quick mode (`SOFTAC_QUICK=1`, as the tests run it)
 # makes the grids and runs smaller: experiment 1's grid of the simplex has a spacing of 1/1,000 instead of 1/2,000,
 # experiment 2's dual descent takes 300 steps instead of 800, experiment 8's runs 200 instead of 300, and experiment
 # 9(c) takes 2,000 updates at ten times SAC's learning rate instead of 15,000 at SAC's own. Every claim's assert runs
@@ -863,5 +866,6 @@ else:
 # **Experiment 10 reads committed runs.** They are the run plan's experiment `ch04-pendulum-15k` (`book/runs.toml`):
 # chapter 4's five Pendulum-v1 seeds with `SACConfig()`, 15k steps each, evaluated every 1,000 steps. The cell reads
 # them through `softac.lab.runs` from `book/results/pendulum/` and trains nothing; chapter 4's Reproducibility notes
-# say which update and which machine made them. The cell checks that the runs used `SACConfig()` unchanged, and takes
-# from it the learning rate, the random phase and the updates per step that turn evaluation steps into updates.
+# say which update and which machine made them. The cell checks that the run plan gives these runs no overrides of
+# `SACConfig()`, and takes from today's `SACConfig()` the learning rate, the random phase and the updates per step
+# that turn evaluation steps into updates.
