@@ -689,7 +689,9 @@ print("not plotted (no committed results on that robot):", missing)
 # are the ten published TD3 runs (paper settings, v1 robots). On HalfCheetah, SAC and TD3 pull away from DDPG.
 #
 # **SAC ended above DDPG on both robots in the planned comparison, but narrowly on Hopper. Against TD3 and PPO,
-# three runs do not settle it; against TD3 at its authors' current settings, ten runs a side do (below).** Table 6.3 compares each learner with SAC at the last evaluation and on the late
+# three runs do not settle it. With ten runs a side (below), SAC ends above TD3 at its authors' current settings but is
+# not shown above TD3 at its paper's settings.** Table 6.3 compares each learner with SAC at the last evaluation and
+# on the late
 # means. Chapter 5's SAC runs lie above DDPG's on both robots, at the end and on the late means. If the two learners
 # were interchangeable, that would happen with probability at most 0.005 (derived in the Reproducibility notes).
 #
@@ -718,11 +720,22 @@ display(table(pair_rows(comparison, PAIRS, ROBOTS)))
 # over both robots). It holds on each robot alone. On HalfCheetah the interquartile means are 4,693 against 3,388
 # ($p < 0.001$); on Hopper, 773 against 367 ($p = 0.012$). The effect is not that every SAC run beats every TD3 run:
 # one TD3 run on Hopper ended above all ten of SAC's. Pick a robot, then one run of each learner on it, at random:
-# SAC's is the higher about 88 times in 100 (chapter 5's probability of improvement). The other two tests are pending; so far, wherever both sides have runs, they overlap.
+# SAC's is the higher about 88 times in 100 (chapter 5's probability of improvement).
+#
+# **Against TD3 with its paper's settings, the test is not decided: SAC is not shown to end above it** (one-sided
+# $p = 0.71$ over both robots). The two robots pull opposite ways. On HalfCheetah TD3 has the higher interquartile
+# mean, 5,215 against SAC's 4,693, though the interval of the difference, $-893$ to $+192$, includes zero. On Hopper
+# SAC has the higher one, 773 against 503 ($p = 0.16$ on that robot), and one TD3 run again ended above all ten of
+# SAC's. Picking a robot and one run of each at random, SAC's is the higher only 45 times in 100.
+#
+# So SAC's lead over TD3 at 100k steps depends on TD3's settings. The paper's (learning rate $10^{-3}$, 400-300
+# networks, batch 100, and its own warm-up) make TD3 end much higher on HalfCheetah than its authors' current ones:
+# its interquartile mean there rises from 3,388 to 5,215. The third test, `twin-above-single-critic`,
+# is pending; so far its two sides overlap.
 
 # %%
 # what the text says of each test: "pending", "decided" or "not decided"
-STATED = {"sac-above-td3-current": "decided", "sac-above-td3-paper": "pending", "twin-above-single-critic": "pending"}
+STATED = {"sac-above-td3-current": "decided", "sac-above-td3-paper": "not decided", "twin-above-single-critic": "pending"}
 assert {name for name, h in plan.hypotheses.items() if h.chapter == 6} == set(STATED)
 readings = {name: read_hypothesis(plan, name) for name in STATED}
 stale = []  # tests that completed after the text was written (only on made-up results: the book's own fail below)
@@ -753,6 +766,21 @@ if OWN_RESULTS and current.complete:  # the paragraph above, number by number
     hopper_sac, hopper_td3 = current.scores["Hopper-v5"]
     assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run ... above all ten"
     assert round(100 * current.comparison.probability) == 88
+paper = readings["sac-above-td3-paper"]
+if OWN_RESULTS and paper.complete:  # the paper-settings paragraph, number by number
+    c = paper.comparison
+    sac_iqm = {task: iqm(np.array(list(a.values()))) for task, (a, b) in paper.scores.items()}
+    td3_iqm = {task: iqm(np.array(list(b.values()))) for task, (a, b) in paper.scores.items()}
+    assert not paper.decided and round(c.p, 2) == 0.71 and round(c.p_per_task["Hopper-v5"], 2) == 0.16
+    assert [round(sac_iqm[t]) for t in ROBOTS] == [4_693, 773] and [round(td3_iqm[t]) for t in ROBOTS] == [5_215, 503]
+    low, high = c.difference_interval["HalfCheetah-v5"]
+    assert c.difference["HalfCheetah-v5"] < 0 and (round(low), round(high)) == (-893, 192)  # "includes zero"
+    hopper_sac, hopper_td3 = paper.scores["Hopper-v5"]
+    assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run again ... above all ten"
+    assert round(100 * c.probability) == 45
+    if current.complete:  # "its interquartile mean there rises from 3,388 to 5,215"
+        current_td3 = iqm(np.array(list(current.scores["HalfCheetah-v5"][1].values())))
+        assert round(current_td3) == 3_388 and current_td3 < td3_iqm["HalfCheetah-v5"]
 display(table(verdict_rows(readings.values())))
 
 # %% [markdown]
@@ -1016,7 +1044,8 @@ config_source(SACBetaConfig)
 #
 # **Claims.** (a) The entropy target limits both families alike. Take one action dimension and a mean action $m$
 # between 0 and 0.98 (normalised). Ask for the largest entropy a tanh-Gaussian with that mean can have, and the
-# largest a Beta can have: the two differ by less than 0.1 nats (at $m = 0$: about 0.68 against $\log 2 \approx 0.693$). For both
+# largest a Beta can have: the two differ by less than 0.1 nats (at $m = 0$: about 0.68 against $\log 2 \approx
+# 0.693$). For both
 # families it is below the target $-1$ at every $m \ge 0.9$. So at an entropy of $-1$ per dimension, neither family
 # can put its mean action within 10% of the bound.
 #
@@ -1184,8 +1213,9 @@ plot_robots(family, ["Hopper-v5"], "The policy family on Hopper-v5, 100k steps",
 # * **At 100k steps SAC ended above DDPG (2016 settings, a weak baseline) on both robots in the planned comparison,
 #   but narrowly on Hopper.** There the closest runs were 18 apart, and today's code's six SAC runs overlap DDPG's.
 #   Against TD3 at its authors' current settings, ten runs a side settle it: SAC ends above on both robots
-#   (`sac-above-td3-current`, $p < 0.001$). Against TD3 at its paper's settings the ten-run test is pending, and
-#   against PPO three runs do not settle it. Our TD3 is consistent with its
+#   (`sac-above-td3-current`, $p < 0.001$). Against TD3 at its paper's settings it does not: SAC is not shown above
+#   (`sac-above-td3-paper`, $p = 0.71$), and on HalfCheetah TD3 has the higher interquartile mean. Which learner leads
+#   at 100k depends on the baseline's settings. Against PPO three runs do not settle it. Our TD3 is consistent with its
 #   published runs on Hopper and lies below all ten on HalfCheetah (other settings, v1 robots; see the Reproducibility
 #   notes).
 # * **A critic's bias can be measured against the soft Monte-Carlo return, counting only states far enough from the
@@ -1536,8 +1566,12 @@ if today_hopper and all(hopper_end[k] is not None for k in ("SAC", DDPG_LABEL, T
 # The TD3 authors publish their paper's learning curves: ten runs a robot, with the paper's settings on gym's v1
 # robots. At 100k their HalfCheetah median is 5,683 (4,542 to 6,355), their Hopper median 424 (25 to 2,790). Our TD3,
 # at its current authors' settings, is consistent with them on Hopper: its three runs lie inside their wide range,
-# with a median of 413. On HalfCheetah its runs (3,260 to 4,238) lie below all ten of theirs. Settings and robots
-# differ, so this checks a range; TD3 with its paper's settings on our robots is one of the declared tests below.
+# with a median of 413. On HalfCheetah its runs (3,260 to 4,238) lie below all ten of theirs. With its paper's
+# settings (the declared test's ten runs a robot), our TD3 lands among the published runs on both robots. On
+# HalfCheetah its median is 5,241, inside their range though below their median; only one of its runs (4,300) falls
+# below their lowest. On Hopper its runs (214 to 2,211) lie inside their range, with a median of 473 beside their 424.
+# The robots still differ (v5 against v1), so this
+# checks a range, not a match.
 
 # %%
 published_median = {robot: float(np.median(v)) for robot, v in TD3_PUBLISHED_100K.items()}
@@ -1556,6 +1590,19 @@ if all(s is not None and s.n_seeds == 3 for s in ours_td3.values()):
         assert round(hopper_td3.median) == 413 and (round(cheetah_td3.worst), round(cheetah_td3.best)) == (3_260, 4_238)
 else:
     print("our TD3 has not three runs at 100k on both robots yet: nothing to set beside the published runs")
+paper_td3 = read_hypothesis(plan, "sac-above-td3-paper")
+if paper_td3.complete:  # TD3 at its paper's settings, ten runs a robot
+    ours_paper = {env_id: np.array(list(paper_td3.scores[env_id][1].values())) for env_id in ROBOTS}
+    print("ours, paper settings: " + "; ".join(f"{env_id} median {np.median(v):,.0f} ({v.min():,.0f} to {v.max():,.0f})"
+                                                for env_id, v in ours_paper.items()))
+    if OWN_RESULTS:
+        cheetah_paper, hopper_paper = ours_paper["HalfCheetah-v5"], ours_paper["Hopper-v5"]
+        published_cheetah = TD3_PUBLISHED_100K["HalfCheetah"]
+        assert round(np.median(cheetah_paper)) == 5_241 and min(published_cheetah) < np.median(cheetah_paper)
+        assert np.median(cheetah_paper) < published_median["HalfCheetah"]
+        assert (cheetah_paper < min(published_cheetah)).sum() == 1 and round(cheetah_paper.min()) == 4_300
+        assert round(np.median(hopper_paper)) == 473 and (round(hopper_paper.min()), round(hopper_paper.max())) == (214, 2_211)
+        assert min(TD3_PUBLISHED_100K["Hopper"]) < hopper_paper.min() and hopper_paper.max() < max(TD3_PUBLISHED_100K["Hopper"])
 
 # %% [markdown]
 # ### PPO with ten times the steps
