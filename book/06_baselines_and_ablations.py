@@ -73,7 +73,8 @@ from softac.lab.results import (column_by_seed, column_statistics, experiment_st
                                 plot_method_curves, setting_spread)
 from softac.lab.runs import ALGORITHMS, load_plan
 from softac.lab.show import source
-from softac.lab.stats import iqm, rank_test_p, read_hypothesis, seeds_cell, separation_everywhere, verdict_rows
+from softac.lab.stats import (iqm, mean_probability_of_improvement, rank_test_p, read_hypothesis, seeds_cell,
+                              separation_everywhere, verdict_rows)
 from softac.plotting import legend_or_pending, plot_learning_curves
 from softac.ppo import PPOAgent, PPOConfig, PPOTrainer, clipped_surrogate, gae
 from softac.sac import SAC, SACConfig
@@ -696,9 +697,9 @@ print("not plotted (no committed results on that robot):", missing)
 # were interchangeable, that would happen with probability at most 0.005 (derived in the Reproducibility notes).
 #
 # On Hopper the result is fragile: the closest runs are 18 apart, and SAC's runs by today's code overlap DDPG's (see
-# the Reproducibility notes). Against TD3 the picture is mixed: on Hopper chapter 5's runs all ended above TD3's, but
-# not on the late means. On HalfCheetah the two overlap. Against PPO, SAC is above on HalfCheetah, while on Hopper PPO
-# has the higher mean.
+# the Reproducibility notes). Against TD3 at its authors' current settings, in these three runs, the picture is mixed:
+# on Hopper chapter 5's runs all ended above TD3's, but not on the late means. On HalfCheetah the two overlap. Against
+# PPO, SAC is above on HalfCheetah, while on Hopper PPO has the higher mean.
 
 # %%
 PAIRS = [("SAC", label) for label in comparison if label != "SAC"]
@@ -723,15 +724,21 @@ display(table(pair_rows(comparison, PAIRS, ROBOTS)))
 # SAC's is the higher about 88 times in 100 (chapter 5's probability of improvement).
 #
 # **Against TD3 with its paper's settings, the test is not decided: SAC is not shown to end above it** (one-sided
-# $p = 0.71$ over both robots). The two robots pull opposite ways. On HalfCheetah TD3 has the higher interquartile
-# mean, 5,215 against SAC's 4,693, though the interval of the difference, $-893$ to $+192$, includes zero. On Hopper
-# SAC has the higher one, 773 against 503 ($p = 0.16$ on that robot), and one TD3 run again ended above all ten of
-# SAC's. Picking a robot and one run of each at random, SAC's is the higher only 45 times in 100.
+# $p = 0.71$ over both robots). Here TD3 also keeps its paper's warm-up: 10,000 random steps on HalfCheetah and 1,000
+# on Hopper, against SAC's 5,000. The interquartile means point opposite ways on the two robots, and neither
+# difference is separated from zero. On HalfCheetah TD3's is the higher, 5,215 against SAC's 4,693, with an interval
+# of the difference from $-893$ to $+192$. On Hopper SAC's is the higher, 773 against 503 ($p = 0.16$ on that robot),
+# and one TD3 run again ended above all ten of SAC's. Picking a robot and one run of each at random, SAC's is the
+# higher 45 times in 100 (26 on HalfCheetah, 64 on Hopper). Its 95% interval, 0.27 to 0.64, includes an even 50.
 #
-# So SAC's lead over TD3 at 100k steps depends on TD3's settings. The paper's (learning rate $10^{-3}$, 400-300
-# networks, batch 100, and its own warm-up) make TD3 end much higher on HalfCheetah than its authors' current ones:
-# its interquartile mean there rises from 3,388 to 5,215. The third test, `twin-above-single-critic`,
-# is pending; so far its two sides overlap.
+# So whether SAC is shown above TD3 at 100k steps depends on how TD3 is run, and HalfCheetah is where it shows. There,
+# TD3 with its paper's settings and warm-up (learning rate $10^{-3}$, 400-300 networks, batch 100, 10,000 random
+# steps) ends far higher than TD3 with its authors' current settings after SAC's 5,000 random steps: interquartile
+# means 5,215 against 3,388, with 99 of 100 pairs of runs in the paper settings' favour. That comparison was made after
+# the runs; it is not a declared test. The two arms differ in four settings at once, so these runs cannot say which
+# one matters. On Hopper (1,000 random steps against 5,000) the two TD3 arms overlap, 503 against 367.
+#
+# The third test, `twin-above-single-critic`, is pending; so far its two sides overlap.
 
 # %%
 # what the text says of each test: "pending", "decided" or "not decided"
@@ -777,10 +784,17 @@ if OWN_RESULTS and paper.complete:  # the paper-settings paragraph, number by nu
     assert c.difference["HalfCheetah-v5"] < 0 and (round(low), round(high)) == (-893, 192)  # "includes zero"
     hopper_sac, hopper_td3 = paper.scores["Hopper-v5"]
     assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run again ... above all ten"
-    assert round(100 * c.probability) == 45
-    if current.complete:  # "its interquartile mean there rises from 3,388 to 5,215"
-        current_td3 = iqm(np.array(list(current.scores["HalfCheetah-v5"][1].values())))
-        assert round(current_td3) == 3_388 and current_td3 < td3_iqm["HalfCheetah-v5"]
+    assert round(100 * c.probability) == 45 and c.probability_interval[0] < 0.5 < c.probability_interval[1]
+    per_robot = {t: mean_probability_of_improvement([tuple(list(side.values()) for side in paper.scores[t])])
+                 for t in ROBOTS}
+    assert [round(100 * per_robot[t]) for t in ROBOTS] == [26, 64]
+    assert all(low < 0 < high for low, high in c.difference_interval.values())  # "neither ... separated from zero"
+    if current.complete:  # the two TD3 arms, read after the runs: "far higher" on HalfCheetah, overlap on Hopper
+        td3_arms = {t: (list(paper.scores[t][1].values()), list(current.scores[t][1].values())) for t in ROBOTS}
+        current_td3 = {t: iqm(np.array(td3_arms[t][1])) for t in ROBOTS}
+        assert [round(current_td3[t]) for t in ROBOTS] == [3_388, 367]
+        assert round(100 * mean_probability_of_improvement([td3_arms["HalfCheetah-v5"]])) == 99
+        assert separation_everywhere([td3_arms["Hopper-v5"]]) is None  # "overlap"
 display(table(verdict_rows(readings.values())))
 
 # %% [markdown]
@@ -1214,10 +1228,11 @@ plot_robots(family, ["Hopper-v5"], "The policy family on Hopper-v5, 100k steps",
 #   but narrowly on Hopper.** There the closest runs were 18 apart, and today's code's six SAC runs overlap DDPG's.
 #   Against TD3 at its authors' current settings, ten runs a side settle it: SAC ends above on both robots
 #   (`sac-above-td3-current`, $p < 0.001$). Against TD3 at its paper's settings it does not: SAC is not shown above
-#   (`sac-above-td3-paper`, $p = 0.71$), and on HalfCheetah TD3 has the higher interquartile mean. Which learner leads
-#   at 100k depends on the baseline's settings. Against PPO three runs do not settle it. Our TD3 is consistent with its
-#   published runs on Hopper and lies below all ten on HalfCheetah (other settings, v1 robots; see the Reproducibility
-#   notes).
+#   (`sac-above-td3-paper`, $p = 0.71$); on HalfCheetah TD3's interquartile mean is the higher, though the interval of
+#   the difference includes zero. Whether SAC is shown ahead at 100k depends on TD3's settings and warm-up. Against PPO
+#   three runs do not settle it. At its authors' current settings our TD3 lies below all ten published runs on
+#   HalfCheetah; at its paper's settings and warm-up it lands among them on both robots, if lower on HalfCheetah
+#   (median 5,241 against 5,683; v5 against v1 robots; see the Reproducibility notes).
 # * **A critic's bias can be measured against the soft Monte-Carlo return, counting only states far enough from the
 #   time limit.** Measured so, one critic overestimated: its $Q$ was about twice its soft return in each of its three
 #   runs. The twin critics' bias was small and slightly negative. Whether that costs return by 100k, three runs cannot
@@ -1564,14 +1579,14 @@ if today_hopper and all(hopper_end[k] is not None for k in ("SAC", DDPG_LABEL, T
 # ### Our TD3 beside its published runs
 #
 # The TD3 authors publish their paper's learning curves: ten runs a robot, with the paper's settings on gym's v1
-# robots. At 100k their HalfCheetah median is 5,683 (4,542 to 6,355), their Hopper median 424 (25 to 2,790). Our TD3,
-# at its current authors' settings, is consistent with them on Hopper: its three runs lie inside their wide range,
-# with a median of 413. On HalfCheetah its runs (3,260 to 4,238) lie below all ten of theirs. With its paper's
-# settings (the declared test's ten runs a robot), our TD3 lands among the published runs on both robots. On
-# HalfCheetah its median is 5,241, inside their range though below their median; only one of its runs (4,300) falls
-# below their lowest. On Hopper its runs (214 to 2,211) lie inside their range, with a median of 473 beside their 424.
-# The robots still differ (v5 against v1), so this
-# checks a range, not a match.
+# robots. At 100k their HalfCheetah median is 5,683 (4,542 to 6,355), their Hopper median 424 (25 to 2,790). At its
+# authors' current settings and SAC's 5,000 random steps, our TD3's ten runs (the declared test's) lie inside their
+# wide range on Hopper (277 to 1,792, median 327) and below all ten of theirs on HalfCheetah (1,119 to 4,310). With
+# its paper's settings and warm-up, it lands among the published runs on both robots. On HalfCheetah its median is
+# 5,241, below their 5,683, with 8 of its 10 runs below their median and one (4,300) below their lowest; the two sets
+# are not separated. On Hopper its runs (214 to 2,211) lie inside their range, with a median of 473 beside their 424,
+# but that range is wide enough to test little. The robots (v5 against v1) and the code differ, so this checks a
+# range, not a match.
 
 # %%
 published_median = {robot: float(np.median(v)) for robot, v in TD3_PUBLISHED_100K.items()}
@@ -1579,30 +1594,28 @@ print("published TD3 at 100k: " + "; ".join(f"{robot} median {published_median[r
                                             f"{max(v):,.0f})" for robot, v in TD3_PUBLISHED_100K.items()))
 assert [round(published_median[r]) for r in TD3_PUBLISHED_100K] == [5_683, 424]
 assert [(round(min(v)), round(max(v))) for v in TD3_PUBLISHED_100K.values()] == [(4_542, 6_355), (25, 2_790)]
-ours_td3 = {env_id: method_statistics(comparison, env_id)[TD3_LABEL] for env_id in ROBOTS}
-if all(s is not None and s.n_seeds == 3 for s in ours_td3.values()):
-    cheetah_td3, hopper_td3 = ours_td3["HalfCheetah-v5"], ours_td3["Hopper-v5"]
-    print(f"ours: HalfCheetah-v5 {cheetah_td3.worst:,.0f} to {cheetah_td3.best:,.0f}; Hopper-v5 {hopper_td3.worst:,.0f} "
-          f"to {hopper_td3.best:,.0f}, median {hopper_td3.median:,.0f}")
-    if OWN_RESULTS:  # the book's own runs (the chapter's tests run it on made-up ones)
-        assert cheetah_td3.best < min(TD3_PUBLISHED_100K["HalfCheetah"])  # "below all ten of theirs"
-        assert min(TD3_PUBLISHED_100K["Hopper"]) < hopper_td3.worst and hopper_td3.best < max(TD3_PUBLISHED_100K["Hopper"])
-        assert round(hopper_td3.median) == 413 and (round(cheetah_td3.worst), round(cheetah_td3.best)) == (3_260, 4_238)
-else:
-    print("our TD3 has not three runs at 100k on both robots yet: nothing to set beside the published runs")
-paper_td3 = read_hypothesis(plan, "sac-above-td3-paper")
-if paper_td3.complete:  # TD3 at its paper's settings, ten runs a robot
-    ours_paper = {env_id: np.array(list(paper_td3.scores[env_id][1].values())) for env_id in ROBOTS}
-    print("ours, paper settings: " + "; ".join(f"{env_id} median {np.median(v):,.0f} ({v.min():,.0f} to {v.max():,.0f})"
-                                                for env_id, v in ours_paper.items()))
-    if OWN_RESULTS:
-        cheetah_paper, hopper_paper = ours_paper["HalfCheetah-v5"], ours_paper["Hopper-v5"]
-        published_cheetah = TD3_PUBLISHED_100K["HalfCheetah"]
-        assert round(np.median(cheetah_paper)) == 5_241 and min(published_cheetah) < np.median(cheetah_paper)
-        assert np.median(cheetah_paper) < published_median["HalfCheetah"]
-        assert (cheetah_paper < min(published_cheetah)).sum() == 1 and round(cheetah_paper.min()) == 4_300
-        assert round(np.median(hopper_paper)) == 473 and (round(hopper_paper.min()), round(hopper_paper.max())) == (214, 2_211)
-        assert min(TD3_PUBLISHED_100K["Hopper"]) < hopper_paper.min() and hopper_paper.max() < max(TD3_PUBLISHED_100K["Hopper"])
+ten_runs = {settings: read_hypothesis(plan, name) for settings, name in
+            (("current authors' settings", "sac-above-td3-current"), ("paper settings", "sac-above-td3-paper"))}
+ours_ten = {settings: {env_id: np.array(list(reading.scores[env_id][1].values())) for env_id in ROBOTS}
+            for settings, reading in ten_runs.items() if reading.complete}  # TD3's side of each declared test
+for settings, runs in ours_ten.items():
+    print(f"ours, {settings}: " + "; ".join(f"{env_id} median {np.median(v):,.0f} ({v.min():,.0f} to {v.max():,.0f})"
+                                            for env_id, v in runs.items()))
+if not ours_ten:
+    print("neither declared TD3 test has its ten runs a robot yet: nothing to set beside the published runs")
+published_cheetah, published_hopper = TD3_PUBLISHED_100K["HalfCheetah"], TD3_PUBLISHED_100K["Hopper"]
+if OWN_RESULTS and len(ours_ten) == 2:  # the paragraph above, on the book's own runs
+    cheetah_now, hopper_now = ours_ten["current authors' settings"]["HalfCheetah-v5"], ours_ten["current authors' settings"]["Hopper-v5"]
+    assert cheetah_now.max() < min(published_cheetah) and (round(cheetah_now.min()), round(cheetah_now.max())) == (1_119, 4_310)
+    assert min(published_hopper) < hopper_now.min() and hopper_now.max() < max(published_hopper)
+    assert (round(hopper_now.min()), round(hopper_now.max()), round(np.median(hopper_now))) == (277, 1_792, 327)
+    cheetah_paper, hopper_paper = ours_ten["paper settings"]["HalfCheetah-v5"], ours_ten["paper settings"]["Hopper-v5"]
+    assert round(np.median(cheetah_paper)) == 5_241 and np.median(cheetah_paper) < published_median["HalfCheetah"]
+    assert (cheetah_paper < published_median["HalfCheetah"]).sum() == 8
+    assert (cheetah_paper < min(published_cheetah)).sum() == 1 and round(cheetah_paper.min()) == 4_300
+    assert separation_everywhere([(cheetah_paper, np.array(published_cheetah))]) is None  # "not separated"
+    assert round(np.median(hopper_paper)) == 473 and (round(hopper_paper.min()), round(hopper_paper.max())) == (214, 2_211)
+    assert min(published_hopper) < hopper_paper.min() and hopper_paper.max() < max(published_hopper)
 
 # %% [markdown]
 # ### PPO with ten times the steps
