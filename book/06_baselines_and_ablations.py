@@ -1594,7 +1594,7 @@ print("published TD3 at 100k: " + "; ".join(f"{robot} median {published_median[r
                                             f"{max(v):,.0f})" for robot, v in TD3_PUBLISHED_100K.items()))
 assert [round(published_median[r]) for r in TD3_PUBLISHED_100K] == [5_683, 424]
 assert [(round(min(v)), round(max(v))) for v in TD3_PUBLISHED_100K.values()] == [(4_542, 6_355), (25, 2_790)]
-ten_runs = {settings: read_hypothesis(plan, name) for settings, name in
+ten_runs = {settings: readings[name] for settings, name in  # the declared tests, read above
             (("current authors' settings", "sac-above-td3-current"), ("paper settings", "sac-above-td3-paper"))}
 ours_ten = {settings: {env_id: np.array(list(reading.scores[env_id][1].values())) for env_id in ROBOTS}
             for settings, reading in ten_runs.items() if reading.complete}  # TD3's side of each declared test
