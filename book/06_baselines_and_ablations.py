@@ -763,10 +763,17 @@ for name, reading in readings.items():
     for task, (a, b) in reading.scores.items():
         if OWN_RESULTS and a and b and not reading.complete:  # "so far they overlap": more runs keep it true
             assert min(a.values()) < max(b.values()) and min(b.values()) < max(a.values()), (name, task)
+
+
+def arm_iqms(reading) -> tuple[dict, dict]:
+    """Each arm's interquartile mean on each robot, {task: IQM} for A and for B."""
+    return tuple({task: iqm(np.array(list(sides[i].values()))) for task, sides in reading.scores.items()}
+                 for i in (0, 1))
+
+
 current = readings["sac-above-td3-current"]
 if OWN_RESULTS and current.complete:  # the paragraph above, number by number
-    sac_iqm = {task: iqm(np.array(list(a.values()))) for task, (a, b) in current.scores.items()}
-    td3_iqm = {task: iqm(np.array(list(b.values()))) for task, (a, b) in current.scores.items()}
+    sac_iqm, td3_iqm = arm_iqms(current)
     assert current.comparison.p < 0.001 and current.comparison.p_per_task["HalfCheetah-v5"] < 0.001
     assert round(current.comparison.p_per_task["Hopper-v5"], 3) == 0.012
     assert [round(sac_iqm[t]) for t in ROBOTS] == [4_693, 773] and [round(td3_iqm[t]) for t in ROBOTS] == [3_388, 367]
@@ -776,8 +783,7 @@ if OWN_RESULTS and current.complete:  # the paragraph above, number by number
 paper = readings["sac-above-td3-paper"]
 if OWN_RESULTS and paper.complete:  # the paper-settings paragraph, number by number
     c = paper.comparison
-    sac_iqm = {task: iqm(np.array(list(a.values()))) for task, (a, b) in paper.scores.items()}
-    td3_iqm = {task: iqm(np.array(list(b.values()))) for task, (a, b) in paper.scores.items()}
+    sac_iqm, td3_iqm = arm_iqms(paper)
     assert not paper.decided and round(c.p, 2) == 0.71 and round(c.p_per_task["Hopper-v5"], 2) == 0.16
     assert [round(sac_iqm[t]) for t in ROBOTS] == [4_693, 773] and [round(td3_iqm[t]) for t in ROBOTS] == [5_215, 503]
     low, high = c.difference_interval["HalfCheetah-v5"]
