@@ -84,20 +84,22 @@ class PixelSACConfig(FromDict):
 def shift_images(images: torch.Tensor, pad: int, shifts: torch.Tensor) -> torch.Tensor:
     """Eq. (random-shift) for given offsets: each image padded by ``pad`` pixels on every side with its edge pixels
     repeated, then cropped back to (H, W) with its top-left corner at (dy, dx) of the padded image.
-    images: (B, C, H, W); shifts: (B, 2) integers (dy, dx) in [0, 2 pad] -> (B, C, H, W); (pad, pad) is no shift."""
+    images: (B, C, H, W); shifts: (B, 2) integers (dy, dx) in [0, 2 pad] -> (B, C, H, W); (pad, pad) is no shift.
+
+    Output pixel (y, x) is input pixel (y + dy - pad, x + dx - pad), and repeating the edge means clamping that index
+    to the image: so no padded copy is built, and the bytes are gathered as they are (uint8 stays uint8)."""
     if images.ndim != 4:
         raise ValueError(f"images must have shape (B, C, H, W), got {tuple(images.shape)}")
     if shifts.shape != (images.shape[0], 2):
         raise ValueError(f"shifts must have shape ({images.shape[0]}, 2), got {tuple(shifts.shape)}")
     if pad == 0:
         return images
-    batch, _, height, width = images.shape
-    padded = nn.functional.pad(images.float(), (pad, pad, pad, pad), mode="replicate")
-    rows = shifts[:, :1] + torch.arange(height, device=images.device)  # (B, H): the rows each crop keeps
-    cols = shifts[:, 1:] + torch.arange(width, device=images.device)  # (B, W)
-    index = torch.arange(batch, device=images.device)[:, None, None]
-    cropped = padded.permute(0, 2, 3, 1)[index, rows[:, :, None], cols[:, None, :]]  # (B, H, W, C)
-    return cropped.permute(0, 3, 1, 2).to(images.dtype)
+    batch, channels, height, width = images.shape
+    rows = (shifts[:, :1] - pad + torch.arange(height, device=images.device)).clamp(0, height - 1)  # (B, H)
+    cols = (shifts[:, 1:] - pad + torch.arange(width, device=images.device)).clamp(0, width - 1)  # (B, W)
+    source = (rows[:, :, None] * width + cols[:, None, :]).reshape(batch, 1, height * width)  # flat (y, x) per pixel
+    flat = images.reshape(batch, channels, height * width)
+    return flat.gather(2, source.expand(batch, channels, height * width)).reshape(batch, channels, height, width)
 
 
 def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator | None = None) -> torch.Tensor:
@@ -108,21 +110,27 @@ def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator | No
 
 # ------------------------------------------------------------------------------------------------ the encoder
 class Encoder(nn.Module):
-    """pixels: (B, C, H, W) uint8 -> features (B, feature_dim) in (-1, 1)."""
+    """pixels: (B, C, H, W) uint8 -> features (B, feature_dim) in (-1, 1).
+
+    The convolutions run on channels-last tensors (each pixel's channels adjacent in memory), the layout oneDNN's CPU
+    kernels are fastest in: the same numbers, about a third less time a pixel update (benchmarks/pixel_update.py)."""
 
     def __init__(self, channels: int, size: int, feature_dim: int, conv_channels: int, strides: tuple[int, ...]):
         super().__init__()
         layers, c_in = [], channels
         for stride in strides:
-            layers += [nn.Conv2d(c_in, conv_channels, 3, stride=stride), nn.ReLU()]
+            layers += [nn.Conv2d(c_in, conv_channels, 3, stride=stride), nn.ReLU(inplace=True)]
             c_in = conv_channels
         self.convs = nn.Sequential(*layers, nn.Flatten())
         with torch.no_grad():
             flat = self.convs(torch.zeros(1, channels, size, size)).shape[1]
         self.head = nn.Sequential(nn.Linear(flat, feature_dim), nn.LayerNorm(feature_dim), nn.Tanh())
+        self.convs.to(memory_format=torch.channels_last)
 
     def forward(self, pixels: torch.Tensor) -> torch.Tensor:
-        return self.head(self.convs(pixels.float() / 255.0 - 0.5))  # bytes to [-0.5, 0.5]
+        # change the layout on the bytes (a quarter of the floats' memory), then a fresh float copy to scale in place
+        x = pixels.contiguous(memory_format=torch.channels_last).to(torch.float32, copy=True)
+        return self.head(self.convs(x.mul_(1 / 255).sub_(0.5)))  # bytes to [-0.5, 0.5]
 
 
 # ------------------------------------------------------------------------------------------------ the buffer
