@@ -105,7 +105,7 @@ def _train(args) -> int:
 
     env = make_env(args.env_id)  # an unknown id is a clear error now, not after the imports and set-up
     try:
-        _check_trainable_spaces(env, args.env_id)
+        _check_trainable_spaces(env, args.env_id, args.algo)
     finally:
         env.close()
     out = Path(args.out if args.out is not None else f"runs/{args.algo}")
@@ -169,10 +169,12 @@ def _save_dashboard(out: Path, env_id: str):
     figure.savefig(out / "dashboard.png", dpi=100)
 
 
-def _check_trainable_spaces(env, env_id: str):
-    """The spaces every learner of ``softac train`` needs (a bounded Box of actions, a flat Box of observations),
-    checked as the learners check them, so that a task they cannot train (e.g. CartPole's Discrete actions) is the
-    user's choice reported in one line, not a traceback from inside the trainer."""
+def _check_trainable_spaces(env, env_id: str, algo: str = "sac"):
+    """The spaces every learner of ``softac train`` needs (a bounded Box of actions; a flat Box of observations, or
+    for sac-pixels a Dict of uint8 "pixels" and optional "joints"), checked as the learners check them, so that a
+    task they cannot train (e.g. CartPole's Discrete actions) is the user's choice reported in one line, not a
+    traceback from inside the trainer."""
+    import numpy as np
     from gymnasium import spaces
 
     from softac.sac import action_bounds
@@ -181,8 +183,16 @@ def _check_trainable_spaces(env, env_id: str):
         action_bounds(env.action_space)
     except (TypeError, ValueError) as err:
         raise CLIError(f"{env_id}: {err}") from None
-    if not isinstance(env.observation_space, spaces.Box) or len(env.observation_space.shape) != 1:
-        raise CLIError(f"{env_id}: softac's learners take a flat Box of observations, got {env.observation_space}")
+    space = env.observation_space
+    pixels = isinstance(space, spaces.Dict) and "pixels" in space.spaces and space["pixels"].dtype == np.uint8
+    if algo == "sac-pixels":
+        if not pixels:
+            raise CLIError(f"{env_id}: sac-pixels takes a Dict observation of uint8 'pixels' (and optional 'joints'), "
+                           f"got {space}; e.g. softac/PendulumPixels-v0 or softac/ClawPixels-v0")
+        return
+    if not isinstance(space, spaces.Box) or len(space.shape) != 1:
+        hint = "; camera frames: --algo sac-pixels" if pixels else ""
+        raise CLIError(f"{env_id}: softac's learners take a flat Box of observations, got {space}{hint}")
 
 
 def trained_env_id(checkpoint: Path) -> str | None:
@@ -209,6 +219,13 @@ def _load_policy(checkpoint: Path):
         from softac.ppo import PPOAgent
 
         return PPOAgent.load_actor(checkpoint)
+    if isinstance(state, dict) and "encoder" in state:  # SAC from pixels (chapter 11): its encoder reads the frames
+        from softac.pixels import PixelSAC
+
+        try:
+            return PixelSAC.load(checkpoint)
+        except (KeyError, ValueError) as err:
+            raise CLIError(f"{checkpoint} is not a whole pixel-SAC checkpoint ({type(err).__name__}: {err})") from None
     needed = ("config", "obs_dim", "action_low", "action_high", "actor")
     if not isinstance(state, dict) or any(key not in state for key in needed):
         raise CLIError(f"{checkpoint} is not a softac checkpoint: it lacks {', '.join(needed)}")
@@ -222,10 +239,18 @@ def _check_spaces(agent, env, env_id: str, checkpoint: Path):
     """A clear error unless the environment's spaces are the ones the checkpoint's policy was built for."""
     import numpy as np
 
-    obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
-    if obs_shape != (agent.obs_dim,) or act_shape != (agent.act_dim,):
-        raise CLIError(f"{checkpoint} takes observations of shape ({agent.obs_dim},) and gives actions of shape "
-                       f"({agent.act_dim},), but {env_id} has {obs_shape} and {act_shape}")
+    if hasattr(agent, "pixel_shape"):  # SAC from pixels: frames and joint angles, not a flat observation
+        space = env.observation_space
+        shapes = {key: tuple(space[key].shape) for key in ("pixels", "joints") if key in getattr(space, "spaces", {})}
+        wanted = {"pixels": agent.pixel_shape, **({"joints": (agent.joint_dim,)} if agent.joint_dim else {})}
+        if shapes != wanted or env.action_space.shape != (agent.act_dim,):
+            raise CLIError(f"{checkpoint} reads {wanted} and gives actions of shape ({agent.act_dim},), but {env_id} "
+                           f"has {shapes or env.observation_space} and {env.action_space.shape}")
+    else:
+        obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
+        if obs_shape != (agent.obs_dim,) or act_shape != (agent.act_dim,):
+            raise CLIError(f"{checkpoint} takes observations of shape ({agent.obs_dim},) and gives actions of shape "
+                           f"({agent.act_dim},), but {env_id} has {obs_shape} and {act_shape}")
     if not (np.allclose(env.action_space.low, agent.action_low) and np.allclose(env.action_space.high, agent.action_high)):
         raise CLIError(f"{checkpoint} acts in [{agent.action_low}, {agent.action_high}], but {env_id}'s actions lie in "
                        f"[{env.action_space.low}, {env.action_space.high}]")
@@ -262,7 +287,7 @@ def _trainable_algorithms() -> list[str]:
     from softac.lab import runs
 
     return [name for name, algorithm in runs.ALGORITHMS.items()
-            if algorithm.factory is runs.softac_trainer or name == "ppo"]
+            if algorithm.factory is runs.softac_trainer or name in ("ppo", "sac-pixels")]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -61,6 +61,16 @@ class PixelSACConfig(FromDict):
     image_pad: int = 4  # DrQ's random-shift pad (for 84 px images)
     augment: bool = True
 
+    algorithm = "sac-pixels"  # a class attribute, not a field: the name softac.train.train() logs it under
+
+    def make_trainer(self, env_id: str, seed: int = 0, device: str = "cpu", env_kwargs: dict | None = None,
+                     capacity: int | None = None) -> "PixelTrainer":
+        """The pixel loop (``PixelTrainer``), which ``softac.train.train`` drives as it drives SAC's."""
+        if torch.device(device).type != "cpu":
+            raise ValueError(f"SAC from pixels trains on the CPU only (its replay buffer and batches live there), "
+                             f"got device {device!r}")
+        return PixelTrainer(env_id, seed, self, env_kwargs, capacity)
+
     def __post_init__(self):
         object.__setattr__(self, "conv_strides", tuple(int(s) for s in self.conv_strides))
         problems = off_policy_problems(self)

@@ -16,6 +16,7 @@ where it holds (tests/test_threads.py checks both).
 """
 from __future__ import annotations
 
+import copy
 import os
 import time
 
@@ -60,6 +61,25 @@ def same_bits_at_every_count(sizes: tuple[int, ...], batch: int, counts: tuple[i
                 h = torch.relu(h @ w)
             h.square().mean().backward()
             results.append([h.detach()] + [p.grad for p in params])
+    finally:
+        torch.set_num_threads(before)
+    return all(torch.equal(a, b) for other in results[1:] for a, b in zip(results[0], other))
+
+
+def same_encoder_bits_at_every_count(encoder: torch.nn.Module, pixel_shape: tuple[int, ...], batch: int,
+                                     counts: tuple[int, ...]) -> bool:
+    """``same_bits_at_every_count`` for a convolutional encoder (softac.pixels.Encoder): a forward and backward pass
+    of a copy of it on one batch of random frames."""
+    before = torch.get_num_threads()
+    pixels = torch.randint(0, 256, (batch, *pixel_shape), dtype=torch.uint8, generator=torch.Generator().manual_seed(0))
+    results = []
+    try:
+        for count in counts:
+            torch.set_num_threads(count)
+            clone = copy.deepcopy(encoder)
+            features = clone(pixels)
+            features.square().mean().backward()
+            results.append([features.detach()] + [p.grad for p in clone.parameters()])
     finally:
         torch.set_num_threads(before)
     return all(torch.equal(a, b) for other in results[1:] for a, b in zip(results[0], other))

@@ -284,7 +284,8 @@ def train(env_id: str = "Pendulum-v1", steps: int = 20_000, seed: int = 0, out: 
 def _thread_tuner(threads: int | None, device: str, trainer):
     """None where the count is fixed: by ``threads``, by OMP_NUM_THREADS, on a GPU, with one core, or on a CPU whose
     products round differently at different counts (tuning would then make a seed's run depend on the load)."""
-    from softac.threads import ThreadTuner, available_cores, same_bits_at_every_count
+    from softac.threads import (ThreadTuner, available_cores, same_bits_at_every_count,
+                                same_encoder_bits_at_every_count)
 
     if threads is not None:
         torch.set_num_threads(threads)
@@ -294,7 +295,11 @@ def _thread_tuner(threads: int | None, device: str, trainer):
     tuner = ThreadTuner()
     hidden = tuple(getattr(trainer.config, "hidden", (256, 256)))
     sizes = (trainer.agent.obs_dim + trainer.agent.act_dim, *hidden, 1)
-    if not same_bits_at_every_count(sizes, getattr(trainer.config, "batch_size", 256), tuner.candidates):
+    batch = getattr(trainer.config, "batch_size", 256)
+    encoder = getattr(trainer.agent, "encoder", None)  # SAC from pixels: its convolutions must round alike too
+    if not (same_bits_at_every_count(sizes, batch, tuner.candidates) and
+            (encoder is None or same_encoder_bits_at_every_count(encoder, trainer.agent.pixel_shape, batch,
+                                                                  tuner.candidates))):
         print(f"softac: torch keeps {torch.get_num_threads()} threads: on this CPU {' and '.join(map(str, tuner.candidates))} "
               "threads round differently, so choosing by speed would make this seed's run depend on the machine's "
               "load (--threads N picks a count)", file=sys.stderr)

@@ -232,3 +232,56 @@ def test_a_queue_run_stopped_and_resumed_is_bit_identical(tmp_path):
         for name in a[part]:
             assert torch.equal(a[part][name], b[part][name]), (part, name)
     assert torch.equal(a["log_alpha"], b["log_alpha"])
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    errors = [line for line in err if line.startswith("softac: error: ")]
+    assert len(errors) == 1 and not any("Traceback" in line for line in err), err
+    return errors[0]
+
+
+def test_softac_train_sac_pixels_trains_then_evaluates_from_its_folder(tmp_path, capsys):
+    from softac.cli import main
+
+    out = tmp_path / "pixels"
+    assert main(["train", PENDULUM_PIXELS_ID, "--algo", "sac-pixels", "--steps", "140", "--random-steps", "128",
+                 "--eval-every", "140", "--eval-episodes", "1", "--threads", "1", "--out", str(out)]) == 0
+    assert "final mean return" in capsys.readouterr().out
+    config = (out / "config.json").read_text()
+    assert '"env_id": "softac/PendulumPixels-v0"' in config and '"sac-pixels"' in config
+    agent = PixelSAC.load(out / "checkpoint.pt")
+    assert agent.pixel_shape == (9, 32, 32) and not math.isclose(agent.alpha, 0.1)  # 12 updates moved alpha
+    assert main(["evaluate", str(out), "--episodes", "1"]) == 0
+    assert capsys.readouterr().out.startswith(f"{PENDULUM_PIXELS_ID}: mean return")
+    # on a task with other frames: one line naming both shapes
+    assert main(["evaluate", str(out), CLAW_PIXELS_ID, "--episodes", "1"]) == 2
+    line = _one_error_line(capsys)
+    assert "(9, 32, 32)" in line and "(9, 48, 48)" in line
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["train", "Pendulum-v1", "--algo", "sac-pixels"], "sac-pixels takes a Dict observation of uint8 'pixels'"),
+    (["train", PENDULUM_PIXELS_ID, "--steps", "10"], "camera frames: --algo sac-pixels"),
+    (["train", PENDULUM_PIXELS_ID, "--algo", "sac-pixels", "--steps", "500"], "sac-pixels's random phase of 1,000"),
+])
+def test_a_pixel_task_or_learner_chosen_wrongly_is_one_line(argv, says, capsys):
+    from softac.cli import main
+
+    assert main(argv) == 2
+    assert says in _one_error_line(capsys)
+
+
+def test_the_pixel_learner_trains_on_the_cpu_only():
+    with pytest.raises(ValueError, match="CPU only"):
+        PixelSACConfig().make_trainer(PENDULUM_PIXELS_ID, device="cuda")
+
+
+def test_the_thread_check_for_convolutions_compares_every_count():
+    from softac.threads import same_encoder_bits_at_every_count
+
+    agent = PixelSAC((9, 16, 16), 0, np.full(1, -2.0), np.full(1, 2.0), TINY, seed=0)
+    assert same_encoder_bits_at_every_count(agent.encoder, agent.pixel_shape, 8, (1, 1))  # one count: its own bits
+    before = [p.detach().clone() for p in agent.encoder.parameters()]
+    same_encoder_bits_at_every_count(agent.encoder, agent.pixel_shape, 8, (1, 2))
+    assert all(torch.equal(a, p) and p.grad is None for a, p in zip(before, agent.encoder.parameters()))  # a copy's
