@@ -446,6 +446,14 @@ print(f"{trainer.step_count} steps, critic loss {float(trainer.stats['critic_los
       f"{float(trainer.stats['alpha']):.3f}")
 
 # %% [markdown]
+# The same learner trains from the command line, with `PixelSACConfig()`'s settings, and writes what `softac train`
+# writes for any learner (`eval.csv`, the learning curve, `checkpoint.pt`, which `softac evaluate` reads):
+#
+# ```
+# softac train softac/PendulumPixels-v0 --algo sac-pixels --steps 20000
+# ```
+
+# %% [markdown]
 # ## State against pixels
 #
 # The run plan trains SAC on the claw three times each way, 100k actions of 0.2 s a run (5,000 episodes, 5.6 hours of
