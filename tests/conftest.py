@@ -4,7 +4,7 @@ import pytest
 from softac.lab import runs
 
 # the shared helpers assert on the tests' behalf: rewritten as a test file's asserts are, a failure shows its values
-pytest.register_assert_rewrite("chapter_helpers")
+pytest.register_assert_rewrite("chapter_helpers", "cli_helpers")
 
 
 @pytest.fixture

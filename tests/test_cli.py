@@ -8,6 +8,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from cli_helpers import one_error_line
 
 from softac import cli
 from softac.cli import main
@@ -24,13 +25,6 @@ def _checkpoint(folder: Path, env_id: str | None, obs_dim=3, low=(-2.0,), high=(
     if env_id is not None:
         (folder / "config.json").write_text(json.dumps({"env_id": env_id, "steps": 1, "seed": 0}))
     return folder / "checkpoint.pt"
-
-
-def _one_error_line(capsys) -> str:
-    err = capsys.readouterr().err.strip().splitlines()
-    errors = [line for line in err if line.startswith("softac: error: ")]
-    assert len(errors) == 1 and not any("Traceback" in line for line in err), err
-    return errors[0]
 
 
 def test_evaluate_without_an_env_id_uses_the_one_in_config_json(tmp_path, capsys):
@@ -52,17 +46,17 @@ def test_another_env_id_with_the_same_spaces_warns_then_evaluates(tmp_path, caps
     assert captured.out.startswith("SoftacTest/PendulumCopy-v0: mean return")
 
 
-def test_evaluating_on_an_environment_with_other_shapes_is_one_error_line(tmp_path, capsys):
+def test_evaluating_on_an_environment_with_other_shapes_isone_error_line(tmp_path, capsys):
     checkpoint = _checkpoint(tmp_path, "Pendulum-v1")
     assert main(["evaluate", str(checkpoint), "HalfCheetah-v5"]) == 2
-    line = _one_error_line(capsys)
+    line = one_error_line(capsys)
     assert "(3,)" in line and "(17,)" in line and "HalfCheetah-v5" in line
 
 
-def test_evaluating_on_an_environment_with_other_action_bounds_is_one_error_line(tmp_path, capsys):
+def test_evaluating_on_an_environment_with_other_action_bounds_isone_error_line(tmp_path, capsys):
     checkpoint = _checkpoint(tmp_path, None, obs_dim=2, low=(-2.0,), high=(2.0,))  # MountainCar acts in [-1, 1]
     assert main(["evaluate", str(checkpoint), "MountainCarContinuous-v0"]) == 2
-    assert "actions lie in" in _one_error_line(capsys)
+    assert "actions lie in" in one_error_line(capsys)
 
 
 @pytest.mark.parametrize("argv, says", [
@@ -84,29 +78,29 @@ def test_evaluating_on_an_environment_with_other_action_bounds_is_one_error_line
 ])
 def test_a_user_mistake_is_one_line_and_exit_2(argv, says, capsys):
     assert main(argv) == 2
-    assert says in _one_error_line(capsys)
+    assert says in one_error_line(capsys)
 
 
 def test_an_unknown_env_id_for_evaluate_is_one_line(tmp_path, capsys):
     assert main(["evaluate", str(_checkpoint(tmp_path, "Pendulum-v1")), "Pendulum-v9"]) == 2
-    assert "unknown environment 'Pendulum-v9'" in _one_error_line(capsys)
+    assert "unknown environment 'Pendulum-v9'" in one_error_line(capsys)
 
 
 def test_a_file_that_is_not_a_checkpoint_is_one_line(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("not a checkpoint")
     assert main(["evaluate", str(tmp_path / "notes.txt"), "Pendulum-v1"]) == 2
-    assert "is not a softac checkpoint" in _one_error_line(capsys)
+    assert "is not a softac checkpoint" in one_error_line(capsys)
 
 
 def test_a_checkpoint_without_config_json_asks_for_the_env_id(tmp_path, capsys):
     assert main(["evaluate", str(_checkpoint(tmp_path, None))]) == 2
-    assert "name one: softac evaluate" in _one_error_line(capsys)
+    assert "name one: softac evaluate" in one_error_line(capsys)
 
 
 def test_a_missing_file_the_user_named_is_one_line_but_a_missing_file_of_ours_is_a_traceback(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(cli, "_evaluate", lambda args: open(args.checkpoint))  # a subcommand that opens its argument
     assert main(["evaluate", str(tmp_path / "absent.pt")]) == 2
-    assert "absent.pt" in _one_error_line(capsys)
+    assert "absent.pt" in one_error_line(capsys)
     monkeypatch.setattr(cli, "_evaluate", lambda args: open(tmp_path / "softac-internal-asset.xml"))
     with pytest.raises(FileNotFoundError):
         main(["evaluate", str(tmp_path / "absent.pt")])
@@ -129,7 +123,7 @@ def test_cli_error_raised_in_any_subcommand_is_one_line(monkeypatch, capsys):
 
     monkeypatch.setattr(cli, "_grade", subcommand)
     assert main(["grade"]) == 2
-    assert _one_error_line(capsys) == "softac: error: the run queue has no run named 'x'"
+    assert one_error_line(capsys) == "softac: error: the run queue has no run named 'x'"
 
 
 def test_train_then_evaluate_finds_the_environment_by_itself(tmp_path, capsys):

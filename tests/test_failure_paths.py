@@ -20,6 +20,8 @@ from softac.lab import runs
 from softac.checkpoint import atomic_save, load_verified
 from softac.cli import main
 
+from cli_helpers import one_error_line
+
 TINY = '{ hidden = [32, 32], random_steps = 150, batch_size = 64, buffer_size = 5000 }'
 KEY = "tiny/Pendulum-v1_seed0"
 
@@ -62,13 +64,6 @@ def flip_a_byte(path: Path):
     data = bytearray(path.read_bytes())
     data[len(data) // 2] ^= 0xFF
     path.write_bytes(bytes(data))
-
-
-def one_error_line(capsys) -> str:
-    err = capsys.readouterr().err.strip().splitlines()
-    errors = [line for line in err if line.startswith("softac: error: ")]
-    assert len(errors) == 1 and not any("Traceback" in line for line in err), err
-    return errors[0]
 
 
 # ---------------------------------------------------------------------------------------------- 1. every checkpoint bad

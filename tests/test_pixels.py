@@ -16,6 +16,8 @@ from softac.envs import CLAW_PIXELS_ID, PENDULUM_PIXELS_ID, make_env
 from softac.envs import pendulum_pixels
 from softac.pixels import (PixelReplayBuffer, PixelSAC, PixelSACConfig, PixelTrainer, random_shift, shift_images)
 
+from cli_helpers import one_error_line
+
 TINY = PixelSACConfig(hidden=(32, 32), batch_size=16, random_steps=40, conv_channels=8, feature_dim=8,
                       buffer_size=2000)
 
@@ -234,13 +236,6 @@ def test_a_queue_run_stopped_and_resumed_is_bit_identical(tmp_path):
     assert torch.equal(a["log_alpha"], b["log_alpha"])
 
 
-def _one_error_line(capsys) -> str:
-    err = capsys.readouterr().err.strip().splitlines()
-    errors = [line for line in err if line.startswith("softac: error: ")]
-    assert len(errors) == 1 and not any("Traceback" in line for line in err), err
-    return errors[0]
-
-
 def test_softac_train_sac_pixels_trains_then_evaluates_from_its_folder(tmp_path, capsys):
     from softac.cli import main
 
@@ -256,7 +251,7 @@ def test_softac_train_sac_pixels_trains_then_evaluates_from_its_folder(tmp_path,
     assert capsys.readouterr().out.startswith(f"{PENDULUM_PIXELS_ID}: mean return")
     # on a task with other frames: one line naming both shapes
     assert main(["evaluate", str(out), CLAW_PIXELS_ID, "--episodes", "1"]) == 2
-    line = _one_error_line(capsys)
+    line = one_error_line(capsys)
     assert "(9, 32, 32)" in line and "(9, 48, 48)" in line
 
 
@@ -269,7 +264,7 @@ def test_a_pixel_task_or_learner_chosen_wrongly_is_one_line(argv, says, capsys):
     from softac.cli import main
 
     assert main(argv) == 2
-    assert says in _one_error_line(capsys)
+    assert says in one_error_line(capsys)
 
 
 def test_the_pixel_learner_trains_on_the_cpu_only():
