@@ -8,7 +8,8 @@ and the random shift built as the equation reads (pad with the edge repeated, th
 crop gathered with a clamped index on the bytes). Both compute the same features up to float rounding (checked
 here). Measured: one update at the plan's batch (128) on the claw's shapes (three 48 x 48 RGB frames, nine joint
 angles, nine actions), and one whole learning step of softac/ClawPixels-v0 (act, two control periods of physics and
-one frame, store, sample, update).
+one frame, store, sample, update); and, beside them, a learning step of the quick task (softac/PendulumPixels-v0)
+and of the state arm on the same claw (softac/ClawRepeat2-v0 with ch11-claw-state's config, the fused update).
 
     OMP_NUM_THREADS=1 python benchmarks/pixel_update.py [--rounds 6] [--json book/results/ch11_pixel_update.json]
 """
@@ -26,9 +27,11 @@ import torch
 from torch import nn
 
 import softac  # noqa: F401
-from softac.envs import CLAW_PIXELS_ID
+from softac.envs import CLAW_PIXELS_ID, CLAW_REPEAT2_ID, PENDULUM_PIXELS_ID
 from softac.lab.runs import _cpu_name
 from softac.pixels import PixelBatch, PixelSAC, PixelSACConfig, PixelTrainer
+from softac.sac import SACConfig
+from softac.train import Trainer
 
 
 def shift_by_padding(images: torch.Tensor, pad: int, shifts: torch.Tensor) -> torch.Tensor:
@@ -107,21 +110,40 @@ def main():
             trainer.step()
         trainers[name] = trainer
 
+    # the quick pixel task's learning step (softac as it is): 32 x 32 frames, one joint-free observation
+    pendulum = PixelTrainer(PENDULUM_PIXELS_ID, seed=0, config=config, capacity=5_000)
+    while pendulum.step_count < config.random_steps + 2:
+        pendulum.step()
+
+    # the state arm's learning step on the same claw (ch11-claw-state's config, the fused update), for the ratio
+    state_config = SACConfig(lr=3e-4, batch_size=128, buffer_size=100_000, gamma=0.99, tau=0.01, hidden=(256, 256),
+                             updates_per_step=1, random_steps=1000, init_alpha=0.1, n_critics=2)
+    state = Trainer(CLAW_REPEAT2_ID, 0, state_config, capacity=5_000)
+    while state.step_count < state_config.random_steps + 2:
+        state.step()
+
     agents = {"before": before, "after": after}
+    pendulum_ms, state_ms = [], []
     update_ms = {name: [] for name in agents}
     step_ms = {name: [] for name in agents}
     for _ in range(args.rounds):
         for name in agents:  # interleaved, so that load drifts alike on both
             update_ms[name].append(cpu_ms(lambda: agents[name].update(batch), args.updates))
             step_ms[name].append(cpu_ms(trainers[name].step, args.updates))
+        pendulum_ms.append(cpu_ms(pendulum.step, args.updates))
+        state_ms.append(cpu_ms(state.step, args.updates))
     median = {key: {name: statistics.median(v) for name, v in table.items()}
               for key, table in (("update", update_ms), ("learning step", step_ms))}
     for key, table in median.items():
         print(f"{key:>13}: before {table['before']:.1f} ms, after {table['after']:.1f} ms of CPU time "
               f"(after / before {table['after'] / table['before']:.2f})")
-    steps_per_cpu_s = 1e3 / median["learning step"]["after"]
-    print(f"a 100k-action claw run: ~{100_000 / steps_per_cpu_s / 3600:.2f} core-hours of learning steps "
-          f"(evaluations extra); max feature gap between the layouts {gap:.1e}")
+    pendulum_step, state_step = statistics.median(pendulum_ms), statistics.median(state_ms)
+    print(f"PendulumPixels-v0 learning step (after): {pendulum_step:.1f} ms of CPU time; the state claw's "
+          f"(ClawRepeat2-v0): {state_step:.1f} ms, pixels / state {median['learning step']['after'] / state_step:.1f}")
+    claw_step = median["learning step"]["after"]
+    print(f"learning steps alone: a 100k-action claw run ~{100_000 * claw_step / 3.6e6:.2f} core-hours, a 20k-action "
+          f"pendulum run ~{20_000 * pendulum_step / 3.6e6:.2f} (evaluations extra); max feature gap between the "
+          f"layouts {gap:.1e}")
     if args.json:
         record = {"benchmark": "pixel_update", "cpu": _cpu_name(),
                   "torch": torch.__version__, "threads": 1, "batch_size": config.batch_size,
@@ -130,6 +152,10 @@ def main():
                   "ms_learning_step": {name: round(v, 2) for name, v in median["learning step"].items()},
                   "ms_update_rounds": {name: [round(x, 2) for x in v] for name, v in update_ms.items()},
                   "ms_learning_step_rounds": {name: [round(x, 2) for x in v] for name, v in step_ms.items()},
+                  "ms_pendulum_learning_step": round(pendulum_step, 2),
+                  "ms_pendulum_learning_step_rounds": [round(x, 2) for x in pendulum_ms],
+                  "ms_state_claw_learning_step": round(state_step, 2),
+                  "ms_state_claw_learning_step_rounds": [round(x, 2) for x in state_ms],
                   "feature_gap": gap, "load_average": list(os.getloadavg())}
         with open(args.json, "w") as f:
             json.dump(record, f, indent=1)

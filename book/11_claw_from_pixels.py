@@ -218,7 +218,7 @@ assert np.array_equal(strip[1][3:6], strip[0][6:9]) and np.array_equal(strip[2][
 # and tanh, as in SAC-AE (Yarats et al. 2019). Here the critic loss alone trains it. SAC-AE adds a reconstruction
 # loss, CURL (Laskin et al. 2020) a contrastive one, and DrQ only augmentation. We take DrQ's answer: the critic loss
 # plus random shifts. With none of these, pixel SAC reaches 216 in CURL's table, where state SAC reaches 774
-# (Table 11.2).
+# (Table 11.3).
 #
 # **The encoder's gradient path.** Which losses may move $\xi$? The critic loss should: it asks the features to
 # predict value. The actor loss should not. It maximises $Q$, and if it could move the encoder it would bend the
@@ -346,8 +346,8 @@ assert torch.equal(shift_images(image, 1, torch.tensor([[1, 1]])), image)  # (p,
 # %% [markdown]
 # ## Making pixels affordable
 #
-# A pixel learning step costs 15 to 20 times a state one, and on a CPU a frame's cost is set by the scene, not by
-# its pixels. Dressed as MuJoCo scenes usually are, with a
+# A pixel learning step costs more than ten times a state one, and on a CPU a frame's cost is set by the scene, not
+# by its pixels. Dressed as MuJoCo scenes usually are, with a
 # shadow-casting light, a shadow map and multisampling, one frame of the claw cost about 215 ms, at 64 x 64 and at
 # 240 x 240 alike. With no meshes, one headlight, no shadow map and no multisampling, it cost 6.3 ms at 64 x 64.
 # Table 11.1 gives the measured figures.
@@ -377,9 +377,32 @@ print(f"{pixel_base.image_size} x {pixel_base.image_size}: {frame_ms:.1f} ms a f
       f"over {frames} frames")
 
 # %% [markdown]
-# The renderer is no longer the bottleneck. The update is: a pixel learning step took about 158 ms of CPU time, a
-# state one with the same settings 9.0 ms (at a lighter load; see the notes). Small images and strides of (2, 2, 1),
-# not DrQ's (2, 1, 1, 1), keep three pixel runs at about 12.5 core-hours.
+# The renderer is no longer the bottleneck; the update is. Two changes to how its bytes move cut it by about a
+# quarter, with the same numbers. First, the convolutions run on channels-last tensors, where each pixel's channels
+# sit side by side in memory: the layout the CPU's convolution kernels are fastest in. Second, the random shift
+# gathers its crop straight from the uint8 frames with a clamped index, instead of padding a float copy (clamping the
+# index is the same as repeating the edge). Table 11.2 gives the costs, measured in one run.
+
+# %%
+update = json.loads((ROOT / "book" / "results" / "ch11_pixel_update.json").read_text())
+rows = [("one update at batch 128", update["ms_update"]), ("one learning step on the claw", update["ms_learning_step"])]
+lines = ["| CPU time at one thread | before (ms) | after (ms) | after / before |", "|---|---|---|---|"]
+lines += [f"| {what} | {ms['before']:.0f} | {ms['after']:.0f} | {ms['after'] / ms['before']:.2f} |" for what, ms in rows]
+lines.append(f"| a state learning step on the claw | | {update['ms_state_claw_learning_step']:.1f} | |")
+display(Markdown("\n".join(lines)))
+pixel_over_state = update["ms_learning_step"]["after"] / update["ms_state_claw_learning_step"]
+run_hours = 100_000 * update["ms_learning_step"]["after"] / 3.6e6
+print(f"a pixel learning step costs {pixel_over_state:.1f} state ones; 100k of them are {run_hours:.1f} core-hours; "
+      f"the two layouts' features differ by at most {update['feature_gap']:.0e}")
+assert all(ms["after"] < ms["before"] for _, ms in rows) and update["feature_gap"] < 1e-4
+assert pixel_over_state > 10
+spread = max(max(v) / min(v) for v in update["ms_learning_step_rounds"].values())  # the notes' drift
+assert 1.5 < spread < 3
+
+# %% [markdown]
+# **Table 11.2.** What the pixel update costs, before and after the layout change (`benchmarks/pixel_update.py`; the
+# machine is in the notes). A learning step is one action: the act, two periods of physics and a frame, and one
+# update. Small images and strides of (2, 2, 1), not DrQ's (2, 1, 1, 1), keep three pixel runs near 11 core-hours.
 #
 # **The replay buffer.** Storing each observation and next observation as stacks would keep every frame six times.
 # `PixelReplayBuffer` keeps each frame once as uint8, except an episode's first frame, and a transition holds frame
@@ -446,8 +469,8 @@ print(f"{trainer.step_count} steps, critic loss {float(trainer.stats['critic_los
       f"{float(trainer.stats['alpha']):.3f}")
 
 # %% [markdown]
-# The same learner trains from the command line, with `PixelSACConfig()`'s settings, and writes what `softac train`
-# writes for any learner (`eval.csv`, the learning curve, `checkpoint.pt`, which `softac evaluate` reads):
+# The same learner trains from the command line, with `PixelSACConfig()`'s settings. `softac train` writes what it
+# writes for any learner: `eval.csv`, the learning curve, and `checkpoint.pt`, which `softac evaluate` reads.
 #
 # ```
 # softac train softac/PendulumPixels-v0 --algo sac-pixels --steps 20000
@@ -512,7 +535,7 @@ print("plotted:", drawn or "none")
 # and the share of evaluation episodes that end within 0.1 rad (middle). Right: SAC from pixels on the pendulum,
 # against Pendulum steps, beside the band of chapter 4's state runs. Until the runs are in, a panel says so.
 #
-# Table 11.2 sets each learner's final success rate beside the sources' hours and published pixel results. Only our
+# Table 11.3 sets each learner's final success rate beside the sources' hours and published pixel results. Only our
 # two rows share their conditions; the others give the sources' scale, not a comparison with ours.
 
 # %%
@@ -550,7 +573,7 @@ assert reading.hypothesis.seeds_per_arm == 3 and reading.hypothesis.alternative 
 assert reading.hypothesis.alpha == 0.05 and reading.hypothesis.step == 100_000
 
 # %% [markdown]
-# **Table 11.2.** Our two learners at equal robot time, beside the sources' real-robot hours and published pixel
+# **Table 11.3.** Our two learners at equal robot time, beside the sources' real-robot hours and published pixel
 # results on the DeepMind Control Suite (DrQ-v2's repository curves, in frames, two a decision; CURL's Table 1,
 # Laskin et al. 2020, in environment steps). Ours fill in as the queue publishes them.
 #
@@ -570,7 +593,7 @@ assert reading.hypothesis.alpha == 0.05 and reading.hypothesis.step == 100_000
 #   for the observation and the next one, eq. (random-shift).
 # * **State against pixels is declared before its runs**, with the learner matched: three seeds a side decide it only
 #   if every state run ends above every pixel run.
-# * **A pixel learning step costs 15 to 20 times a state one**, once the scene is cheap; store each frame once (an
+# * **A pixel learning step costs more than ten times a state one**, once the scene is cheap; store each frame once (an
 #   episode's first three times), as bytes.
 #
 # ## Exercises
@@ -604,10 +627,15 @@ assert reading.hypothesis.alpha == 0.05 and reading.hypothesis.step == 100_000
 # renderer through Mesa's software EGL, on this book's 2-core AMD EPYC at a load average of about 6 (the run queue and
 # two other engineers at work). The "before" scene is our model with a spotlight that casts shadows, a 4096-texel
 # shadow map and 4x multisampling; the "after" scene is the model as shipped. The environment renders in an EGL
-# context of its own, so a process started without `MUJOCO_GL` still renders offscreen. The step costs above are CPU
-# time at one thread: the pixel step's 158 ms under a load average of 9-15, the state step's 9.0 ms
-# (`ch11-claw-state`'s settings, the fused update, on `softac/ClawRepeat2-v0`) under about 4.6 (`book/runs.toml`):
-# 158 / 9.0 is 18.
+# context of its own, so a process started without `MUJOCO_GL` still renders offscreen.
+#
+# **The update's cost.** `benchmarks/pixel_update.py` wrote `book/results/ch11_pixel_update.json` on the same machine
+# with nothing else running (load average about 1): CPU time at one thread, the median of 20 rounds of 5 updates
+# (and 5 learning steps) per variant, the variants interleaved. "Before" is the straightforward version in the script:
+# PyTorch's default (B, C, H, W) layout, the bytes turned to floats first, and the shift built by padding. The state
+# step is `ch11-claw-state`'s settings with the fused update on `softac/ClawRepeat2-v0`. This machine's speed drifts
+# from minute to minute: one variant's 20 rounds spread by a factor of about two (the file keeps each round), so read
+# the ratios, not the milliseconds.
 #
 # **The learners.** Pixels: `PixelSACConfig()`: batch 128, learning rate 3e-4, 256-wide actor and critics, 50
 # features, 32 channels with strides (2, 2, 1), pad 4, initial temperature 0.1, critic Polyak factor 0.01, 1,000
@@ -616,22 +644,23 @@ assert reading.hypothesis.alpha == 0.05 and reading.hypothesis.step == 100_000
 # the fused update (the same step up to rounding, chapter 4). The arms differ in the input and the encoder only. DrQ
 # uses batch 512 and 1,024-wide networks; DrQ-v2 uses a learning rate of 1e-4. Ours are scaled to two CPU cores. The
 # pixel step's cost (158 ms of CPU time at 48 x 48 with these strides, 142 ms with (2, 2, 2), at a load average of
-# 9-15) was measured before the runs were declared. DrQ's action repeat varies by task; DrQ-v2 uses 2 on every task.
+# 9-15, before the layout change) was measured before the runs were declared. DrQ's action repeat varies by task; DrQ-v2 uses 2 on every task.
 # Pad 4 is DrQ's for 84 px images, a shift of up to $\pm 5\%$ of the width. At 48 px it shifts by up to $\pm 8\%$;
 # we kept it untuned.
 #
 # **The runs.** `book/runs.toml` declares `ch11-claw-state` (3 seeds x 100k actions on `softac/ClawRepeat2-v0`,
-# ~0.8 core-hours at the measured 112 learning steps per CPU second), `ch11-claw-pixels` (3 x 100k actions, ~12.5
-# core-hours) and `ch11-pendulum-pixels` (3 x 20k, ~1.5 core-hours). A first plan's state arm, `SACConfig()` on
-# `softac/Claw-v0` for 200k steps, differed from the pixel arm in batch, tau, initial alpha, random actions, update
-# count and the discount's horizon; it was replaced before any ch11 run trained. Evaluation: 20 deterministic episodes
+# ~0.8 core-hours at the measured 112 learning steps per CPU second), `ch11-claw-pixels` (3 x 100k actions, ~11
+# core-hours at Table 11.2's cost) and `ch11-pendulum-pixels` (3 x 20k, ~1 core-hour at 55 ms a step). A first
+# plan's state arm, `SACConfig()` on `softac/Claw-v0` for 200k steps, differed from the pixel arm in batch, tau,
+# initial alpha, random actions, update count and the discount's horizon; it was replaced before any ch11 run
+# trained. Evaluation: 20 deterministic episodes
 # every 5k actions for both claw arms; 10 episodes every 2k actions for the pendulum. The hypothesis
 # `claw-state-above-pixels` was declared before any ch11 run: one-sided, return at 100k actions, seeds 0-2 a side,
 # alpha 0.05. Its measure is the return, the plan's measure; the success rate would need a measure the plan does not
 # yet have. A pixel run's checkpoint holds its frame buffer: a full 100k-transition buffer is 115k frames, 0.79 GB
-# (23 frames an episode, measured above). Saving a 0.74 GB buffer took 7.7 s here, about 1% of the ~13 minutes of
+# (23 frames an episode, measured above). Saving a 0.74 GB buffer took 7.7 s here, about 1% of the ~11 minutes of
 # training between two checkpoints; the process holds a 1.04 GB frame ring (`PixelReplayBuffer`'s 150,006 frame
-# slots). At the time of writing none of these runs had finished; Figure 11.4 and Table 11.2 fill in as the queue
+# slots). At the time of writing none of these runs had finished; Figure 11.4 and Table 11.3 fill in as the queue
 # publishes them.
 #
 # **Published numbers.** DrQ-v2's figures are from its repository's `curves/*.csv` (10 seeds; finger_turn_hard 214 at

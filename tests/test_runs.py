@@ -773,3 +773,5 @@ def test_an_unmeasured_pixel_run_is_priced_at_its_own_assumed_rate_not_a_state_r
     cost, guess = runs.price_per_step("sac-pixels", "softac/ClawPixels-v0", None, measured)
     assert guess and cost == 1.0 / runs.ASSUMED_STEPS_PER_CPU_S["sac-pixels"] and cost > 10 * 0.009
     assert runs.price_per_step("sac-pixels", "softac/ClawPixels-v0", 0.12, measured) == (0.12, False)  # its own
+    pendulum, guess = runs.price_per_step("sac-pixels", "softac/PendulumPixels-v0", None, measured)
+    assert guess and pendulum == 1.0 / runs.ASSUMED_STEPS_PER_CPU_S["sac-pixels", "softac/PendulumPixels-v0"] < cost

@@ -851,25 +851,28 @@ UNMEASURED_STEPS_PER_S = 20.0
 # the status table's guess for an algorithm that has no run measured yet, where another algorithm's rate would be far
 # off: PPO updates once per 2,048-step rollout, ~2,000 steps per CPU-second on Hopper-v5 at one thread (measured once,
 # session 5, loaded AMD EPYC), against SAC's ~100
-# sac-pixels: 142-158 ms of CPU time a learning step on the claw (a convolutional encoder's update, one 48 x 48
-# frame; measured before its runs, book/runs.toml's ch11-claw-pixels comment): not a state SAC's ~100 steps/s
-ASSUMED_STEPS_PER_CPU_S = {"ppo": 2000.0, "sac-pixels": 6.7}
+# sac-pixels: a convolutional encoder's update, not a state SAC's ~100 steps/s. A learning step measured before its
+# runs (benchmarks/pixel_update.py, book/results/ch11_pixel_update.json, after the encoder went channels-last):
+# 136 ms of CPU time on the claw (three 48 x 48 frames), 55 ms on the pixel pendulum (32 x 32). An (algo, env) key
+# is read before the algorithm's own.
+ASSUMED_STEPS_PER_CPU_S = {"ppo": 2000.0, "sac-pixels": 7.4, ("sac-pixels", "softac/PendulumPixels-v0"): 18.0}
 
 
 def price_per_step(algo: str, env_id: str, own: float | None,
                    measured: dict[tuple[str, str], list[float]]) -> tuple[float | None, bool]:
     """CPU-seconds per environment step of a run of ``algo`` on ``env_id``, and whether that is a guess ('~' in
     ``softac runs status``): the run's own cost (``own``), else the median of its algorithm's runs on the same
-    robot; failing both, a guess: the algorithm's assumed rate (ASSUMED_STEPS_PER_CPU_S), else the median of any
-    algorithm on the same robot, else of every run (an algorithm's cost per step can differ 10x: PPO). None: no
-    run measured anywhere. ``measured``: (algo, env_id) -> each measured run's CPU-seconds per step. The status
+    robot; failing both, a guess: the assumed rate (ASSUMED_STEPS_PER_CPU_S, the robot's, else the algorithm's),
+    else the median of any algorithm on the same robot, else of every run (an algorithm's cost per step can differ
+    10x: PPO). None: no run measured anywhere. ``measured``: (algo, env_id) -> each measured run's CPU-seconds per step. The status
     table and chapters' ``results.experiment_state`` both price with it, so the two never disagree."""
     if own:
         return own, False
     if measured.get((algo, env_id)):
         return float(np.median(measured[algo, env_id])), False
-    if algo in ASSUMED_STEPS_PER_CPU_S:
-        return 1.0 / ASSUMED_STEPS_PER_CPU_S[algo], True
+    for key in ((algo, env_id), algo):
+        if key in ASSUMED_STEPS_PER_CPU_S:
+            return 1.0 / ASSUMED_STEPS_PER_CPU_S[key], True
     same_env = [c for (_, env), costs in measured.items() if env == env_id for c in costs]
     every = [c for costs in measured.values() for c in costs]
     if same_env or every:
