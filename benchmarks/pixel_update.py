@@ -11,7 +11,7 @@ angles, nine actions), and one whole learning step of softac/ClawPixels-v0 (act,
 one frame, store, sample, update); and, beside them, a learning step of the quick task (softac/PendulumPixels-v0)
 and of the state arm on the same claw (softac/ClawRepeat2-v0 with ch11-claw-state's config, the fused update).
 
-    OMP_NUM_THREADS=1 python benchmarks/pixel_update.py [--rounds 6] [--json book/results/ch11_pixel_update.json]
+    OMP_NUM_THREADS=1 python benchmarks/pixel_update.py [--rounds 20] [--updates 5] [--json book/results/ch11_pixel_update.json]
 """
 from __future__ import annotations
 
@@ -84,11 +84,12 @@ def cpu_ms(fn, repeats: int) -> float:
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=6)
-    parser.add_argument("--updates", type=int, default=10, help="updates (and learning steps) per round and variant")
+    parser.add_argument("--rounds", type=int, default=20)
+    parser.add_argument("--updates", type=int, default=5, help="updates (and learning steps) per round and variant")
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     torch.set_num_threads(1)
+    load_at_start = list(os.getloadavg())
     config = PixelSACConfig()
 
     # the same features: one agent of each kind from one seed, the same batch and shifts
@@ -126,17 +127,24 @@ def main():
     pendulum_ms, state_ms = [], []
     update_ms = {name: [] for name in agents}
     step_ms = {name: [] for name in agents}
-    for _ in range(args.rounds):
-        for name in agents:  # interleaved, so that load drifts alike on both
+    for name in agents:  # one untimed round: oneDNN sets up its kernels on a layout's first call
+        cpu_ms(lambda: agents[name].update(batch), 1)
+        cpu_ms(trainers[name].step, 1)
+    for round_number in range(args.rounds):
+        # interleaved, so that load drifts alike on both, and in alternating order, so that neither always goes first
+        for name in (("before", "after") if round_number % 2 == 0 else ("after", "before")):
             update_ms[name].append(cpu_ms(lambda: agents[name].update(batch), args.updates))
             step_ms[name].append(cpu_ms(trainers[name].step, args.updates))
         pendulum_ms.append(cpu_ms(pendulum.step, args.updates))
         state_ms.append(cpu_ms(state.step, args.updates))
     median = {key: {name: statistics.median(v) for name, v in table.items()}
               for key, table in (("update", update_ms), ("learning step", step_ms))}
+    # each round's after / before: the two variants measured side by side, so the machine's drift mostly cancels
+    paired = {key: statistics.median(a / b for a, b in zip(table["after"], table["before"]))
+              for key, table in (("update", update_ms), ("learning step", step_ms))}
     for key, table in median.items():
         print(f"{key:>13}: before {table['before']:.1f} ms, after {table['after']:.1f} ms of CPU time "
-              f"(after / before {table['after'] / table['before']:.2f})")
+              f"(median of the rounds' after / before: {paired[key]:.2f})")
     pendulum_step, state_step = statistics.median(pendulum_ms), statistics.median(state_ms)
     print(f"PendulumPixels-v0 learning step (after): {pendulum_step:.1f} ms of CPU time; the state claw's "
           f"(ClawRepeat2-v0): {state_step:.1f} ms, pixels / state {median['learning step']['after'] / state_step:.1f}")
@@ -149,6 +157,7 @@ def main():
                   "torch": torch.__version__, "threads": 1, "batch_size": config.batch_size,
                   "image": [9, 48, 48], "rounds": args.rounds, "per_round": args.updates,
                   "ms_update": {name: round(v, 2) for name, v in median["update"].items()},
+                  "paired_ratio": {key: round(v, 3) for key, v in paired.items()},
                   "ms_learning_step": {name: round(v, 2) for name, v in median["learning step"].items()},
                   "ms_update_rounds": {name: [round(x, 2) for x in v] for name, v in update_ms.items()},
                   "ms_learning_step_rounds": {name: [round(x, 2) for x in v] for name, v in step_ms.items()},
@@ -156,7 +165,8 @@ def main():
                   "ms_pendulum_learning_step_rounds": [round(x, 2) for x in pendulum_ms],
                   "ms_state_claw_learning_step": round(state_step, 2),
                   "ms_state_claw_learning_step_rounds": [round(x, 2) for x in state_ms],
-                  "feature_gap": gap, "load_average": list(os.getloadavg())}
+                  "feature_gap": gap, "load_average_at_start": load_at_start,
+                  "load_average_at_end": list(os.getloadavg())}
         with open(args.json, "w") as f:
             json.dump(record, f, indent=1)
 

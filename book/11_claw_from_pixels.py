@@ -330,7 +330,10 @@ assert all(g is None for g in from_actor) and all(g is not None and g.abs().sum(
 # %% [markdown]
 # The shift itself, shown from `softac`, and a hand check on a 4 x 4 image with $p = 1$. The offset is (row,
 # column), and $(1, 1)$ would be no shift. A shift of $(0, 2)$ crops the padded image one row up and one column right
-# of centre: the top row repeats, and the right column repeats.
+# of centre: the top row repeats, and the right column repeats. The code builds no padded copy. Output pixel
+# $(y, x)$ is input pixel $(y + d_y - p,\ x + d_x - p)$, and a padded pixel outside the image is a copy of the
+# nearest edge pixel, so clamping that index to the image gives the same crop. The hand check below tests exactly
+# this.
 
 # %%
 source(shift_images)
@@ -377,17 +380,22 @@ print(f"{pixel_base.image_size} x {pixel_base.image_size}: {frame_ms:.1f} ms a f
       f"over {frames} frames")
 
 # %% [markdown]
-# The renderer is no longer the bottleneck; the update is. Two changes to how its bytes move cut it by about a
-# quarter, with the same numbers. First, the convolutions run on channels-last tensors, where each pixel's channels
-# sit side by side in memory: the layout the CPU's convolution kernels are fastest in. Second, the random shift
-# gathers its crop straight from the uint8 frames with a clamped index, instead of padding a float copy (clamping the
-# index is the same as repeating the edge). Table 11.2 gives the costs, measured in one run.
+# The renderer is no longer the bottleneck; the update is. Two changes to how its memory is laid out and copied cut
+# the update by about 30% and a whole learning step by about a quarter, without changing what it computes. First,
+# the convolutions run on channels-last tensors. PyTorch's default layout, (B, C, H, W), stores each channel as a
+# whole plane; channels-last stores each pixel's nine channel values side by side, which suits the CPU's convolution
+# kernels (oneDNN's) better here. The frames change layout while still uint8 bytes, before the float copy. Second,
+# the random shift gathers its crop straight from the uint8 frames with the clamped index above, instead of padding
+# a float copy. Two smaller savings come with them: the ReLUs and the scaling to $[-0.5, 0.5]$ work in place. Table
+# 11.2 gives the costs, both versions measured in one run.
 
 # %%
 update = json.loads((ROOT / "book" / "results" / "ch11_pixel_update.json").read_text())
 rows = [("one update at batch 128", update["ms_update"]), ("one learning step on the claw", update["ms_learning_step"])]
-lines = ["| CPU time at one thread | before (ms) | after (ms) | after / before |", "|---|---|---|---|"]
-lines += [f"| {what} | {ms['before']:.0f} | {ms['after']:.0f} | {ms['after'] / ms['before']:.2f} |" for what, ms in rows]
+ratio = {"one update at batch 128": update["paired_ratio"]["update"],
+         "one learning step on the claw": update["paired_ratio"]["learning step"]}
+lines = ["| CPU time at one thread | before (ms) | after (ms) | after / before, per round |", "|---|---|---|---|"]
+lines += [f"| {what} | {ms['before']:.0f} | {ms['after']:.0f} | {ratio[what]:.2f} |" for what, ms in rows]
 lines.append(f"| a state learning step on the claw | | {update['ms_state_claw_learning_step']:.1f} | |")
 display(Markdown("\n".join(lines)))
 pixel_over_state = update["ms_learning_step"]["after"] / update["ms_state_claw_learning_step"]
@@ -395,14 +403,17 @@ run_hours = 100_000 * update["ms_learning_step"]["after"] / 3.6e6
 print(f"a pixel learning step costs {pixel_over_state:.1f} state ones; 100k of them are {run_hours:.1f} core-hours; "
       f"the two layouts' features differ by at most {update['feature_gap']:.0e}")
 assert all(ms["after"] < ms["before"] for _, ms in rows) and update["feature_gap"] < 1e-4
-assert pixel_over_state > 10
-spread = max(max(v) / min(v) for v in update["ms_learning_step_rounds"].values())  # the notes' drift
-assert 1.5 < spread < 3
+assert 0.65 <= ratio["one update at batch 128"] <= 0.75 and 0.7 <= ratio["one learning step on the claw"] <= 0.8
+assert pixel_over_state > 10 and 9 < 3 * run_hours < 12  # "about 10 core-hours" for three runs
+spreads = [max(v) / min(v) for key in ("ms_update_rounds", "ms_learning_step_rounds") for v in update[key].values()]
+assert all(1.5 < spread < 2.5 for spread in spreads)  # the notes' drift
 
 # %% [markdown]
 # **Table 11.2.** What the pixel update costs, before and after the layout change (`benchmarks/pixel_update.py`; the
-# machine is in the notes). A learning step is one action: the act, two periods of physics and a frame, and one
-# update. Small images and strides of (2, 2, 1), not DrQ's (2, 1, 1, 1), keep three pixel runs near 11 core-hours.
+# machine is in the notes). The milliseconds are medians over rounds; the ratio is the median of each round's after
+# over its before. A learning step is one action: act, two periods of physics and a frame, store, sample a batch,
+# and one update. Small images and strides of (2, 2, 1), not DrQ's (2, 1, 1, 1), keep the learning steps of three
+# pixel runs at about 10 core-hours.
 #
 # **The replay buffer.** Storing each observation and next observation as stacks would keep every frame six times.
 # `PixelReplayBuffer` keeps each frame once as uint8, except an episode's first frame, and a transition holds frame
@@ -629,13 +640,17 @@ assert reading.hypothesis.alpha == 0.05 and reading.hypothesis.step == 100_000
 # shadow map and 4x multisampling; the "after" scene is the model as shipped. The environment renders in an EGL
 # context of its own, so a process started without `MUJOCO_GL` still renders offscreen.
 #
-# **The update's cost.** `benchmarks/pixel_update.py` wrote `book/results/ch11_pixel_update.json` on the same machine
-# with nothing else running (load average about 1): CPU time at one thread, the median of 20 rounds of 5 updates
-# (and 5 learning steps) per variant, the variants interleaved. "Before" is the straightforward version in the script:
-# PyTorch's default (B, C, H, W) layout, the bytes turned to floats first, and the shift built by padding. The state
-# step is `ch11-claw-state`'s settings with the fused update on `softac/ClawRepeat2-v0`. This machine's speed drifts
-# from minute to minute: one variant's 20 rounds spread by a factor of about two (the file keeps each round), so read
-# the ratios, not the milliseconds.
+# **The update's cost.** `OMP_NUM_THREADS=1 python benchmarks/pixel_update.py --json
+# book/results/ch11_pixel_update.json` (its defaults: 20 rounds of 5 updates and 5 learning steps per variant) ran on
+# the same machine a minute after the run queue stopped, with nothing else running (load average 1.1 over the last
+# minute). It measures CPU time at one thread. The variants are interleaved, in an order that alternates by round,
+# after one untimed round each. "Before" is the straightforward version kept in the script: PyTorch's default layout,
+# the bytes turned to floats first, the shift built by padding, nothing in place. The state step is
+# `ch11-claw-state`'s settings with the fused update on `softac/ClawRepeat2-v0`. The learning steps run on a buffer
+# of about 1,000 transitions, and an episode's reset falls inside some rounds. This machine's speed drifts from minute
+# to minute: each variant's 20 rounds spread by a factor of 1.6 to 1.9, and single rounds' ratios run from 0.42 to
+# 1.15 for the update and 0.59 to 0.96 for the learning step (the file keeps each round). So the table reports the median of the paired ratios, and the core-hours above
+# count learning steps alone (evaluations and checkpoints add about 1% each).
 #
 # **The learners.** Pixels: `PixelSACConfig()`: batch 128, learning rate 3e-4, 256-wide actor and critics, 50
 # features, 32 channels with strides (2, 2, 1), pad 4, initial temperature 0.1, critic Polyak factor 0.01, 1,000
@@ -644,13 +659,13 @@ assert reading.hypothesis.alpha == 0.05 and reading.hypothesis.step == 100_000
 # the fused update (the same step up to rounding, chapter 4). The arms differ in the input and the encoder only. DrQ
 # uses batch 512 and 1,024-wide networks; DrQ-v2 uses a learning rate of 1e-4. Ours are scaled to two CPU cores. The
 # pixel step's cost (158 ms of CPU time at 48 x 48 with these strides, 142 ms with (2, 2, 2), at a load average of
-# 9-15, before the layout change) was measured before the runs were declared. DrQ's action repeat varies by task; DrQ-v2 uses 2 on every task.
-# Pad 4 is DrQ's for 84 px images, a shift of up to $\pm 5\%$ of the width. At 48 px it shifts by up to $\pm 8\%$;
+# 9-15, before the layout change) was measured before the runs were declared. DrQ's action repeat varies by task;
+# DrQ-v2 uses 2 on every task. Pad 4 is DrQ's for 84 px images, a shift of up to $\pm 5\%$ of the width. At 48 px it shifts by up to $\pm 8\%$;
 # we kept it untuned.
 #
 # **The runs.** `book/runs.toml` declares `ch11-claw-state` (3 seeds x 100k actions on `softac/ClawRepeat2-v0`,
-# ~0.8 core-hours at the measured 112 learning steps per CPU second), `ch11-claw-pixels` (3 x 100k actions, ~11
-# core-hours at Table 11.2's cost) and `ch11-pendulum-pixels` (3 x 20k, ~1 core-hour at 55 ms a step). A first
+# ~0.8 core-hours at the measured 112 learning steps per CPU second), `ch11-claw-pixels` (3 x 100k actions, ~10
+# core-hours at Table 11.2's cost) and `ch11-pendulum-pixels` (3 x 20k, ~1 core-hour at 50 ms a step). A first
 # plan's state arm, `SACConfig()` on `softac/Claw-v0` for 200k steps, differed from the pixel arm in batch, tau,
 # initial alpha, random actions, update count and the discount's horizon; it was replaced before any ch11 run
 # trained. Evaluation: 20 deterministic episodes
@@ -658,8 +673,8 @@ assert reading.hypothesis.alpha == 0.05 and reading.hypothesis.step == 100_000
 # `claw-state-above-pixels` was declared before any ch11 run: one-sided, return at 100k actions, seeds 0-2 a side,
 # alpha 0.05. Its measure is the return, the plan's measure; the success rate would need a measure the plan does not
 # yet have. A pixel run's checkpoint holds its frame buffer: a full 100k-transition buffer is 115k frames, 0.79 GB
-# (23 frames an episode, measured above). Saving a 0.74 GB buffer took 7.7 s here, about 1% of the ~11 minutes of
-# training between two checkpoints; the process holds a 1.04 GB frame ring (`PixelReplayBuffer`'s 150,006 frame
+# (23 frames an episode, measured above). Saving a 0.74 GB buffer took 7.7 s here, about 1% of the ~10 CPU minutes
+# of training between two checkpoints; the process holds a 1.04 GB frame ring (`PixelReplayBuffer`'s 150,006 frame
 # slots). At the time of writing none of these runs had finished; Figure 11.4 and Table 11.3 fill in as the queue
 # publishes them.
 #

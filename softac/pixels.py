@@ -123,7 +123,7 @@ class Encoder(nn.Module):
     """pixels: (B, C, H, W) uint8 -> features (B, feature_dim) in (-1, 1).
 
     The convolutions run on channels-last tensors (each pixel's channels adjacent in memory), the layout oneDNN's CPU
-    kernels are fastest in: the same numbers, about a third less time a pixel update (benchmarks/pixel_update.py)."""
+    kernels are fastest in here: the same numbers, about 30% less time an update (benchmarks/pixel_update.py)."""
 
     def __init__(self, channels: int, size: int, feature_dim: int, conv_channels: int, strides: tuple[int, ...]):
         super().__init__()

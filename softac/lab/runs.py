@@ -853,9 +853,9 @@ UNMEASURED_STEPS_PER_S = 20.0
 # session 5, loaded AMD EPYC), against SAC's ~100
 # sac-pixels: a convolutional encoder's update, not a state SAC's ~100 steps/s. A learning step measured before its
 # runs (benchmarks/pixel_update.py, book/results/ch11_pixel_update.json, after the encoder went channels-last):
-# 136 ms of CPU time on the claw (three 48 x 48 frames), 55 ms on the pixel pendulum (32 x 32). An (algo, env) key
+# 125 ms of CPU time on the claw (three 48 x 48 frames), 50 ms on the pixel pendulum (32 x 32). An (algo, env) key
 # is read before the algorithm's own.
-ASSUMED_STEPS_PER_CPU_S = {"ppo": 2000.0, "sac-pixels": 7.4, ("sac-pixels", "softac/PendulumPixels-v0"): 18.0}
+ASSUMED_STEPS_PER_CPU_S = {"ppo": 2000.0, "sac-pixels": 8.0, ("sac-pixels", "softac/PendulumPixels-v0"): 20.0}
 
 
 def price_per_step(algo: str, env_id: str, own: float | None,
