@@ -44,45 +44,51 @@ def parse_threads(text: str) -> int | None:
     return value
 
 
-def same_bits_at_every_count(sizes: tuple[int, ...], batch: int, counts: tuple[int, ...]) -> bool:
-    """Whether a forward and backward pass through a ReLU network of these layer sizes, on a batch of this size,
-    gives the same bits at every thread count in ``counts``: the products a training step is made of."""
+def _same_bits_at_every_count(probe, counts: tuple[int, ...]) -> bool:
+    """Whether ``probe()`` (a forward and backward pass, returning its output and gradients) gives the same bits at
+    every thread count in ``counts``. torch's count is put back afterwards."""
     before = torch.get_num_threads()
-    generator = torch.Generator().manual_seed(0)
-    weights = [torch.randn(n_in, n_out, generator=generator) / n_in ** 0.5 for n_in, n_out in zip(sizes, sizes[1:])]
-    x = torch.randn(batch, sizes[0], generator=generator)
     results = []
     try:
         for count in counts:
             torch.set_num_threads(count)
-            params = [w.clone().requires_grad_() for w in weights]
-            h = x
-            for w in params:
-                h = torch.relu(h @ w)
-            h.square().mean().backward()
-            results.append([h.detach()] + [p.grad for p in params])
+            results.append(probe())
     finally:
         torch.set_num_threads(before)
     return all(torch.equal(a, b) for other in results[1:] for a, b in zip(results[0], other))
+
+
+def same_bits_at_every_count(sizes: tuple[int, ...], batch: int, counts: tuple[int, ...]) -> bool:
+    """Whether a forward and backward pass through a ReLU network of these layer sizes, on a batch of this size,
+    gives the same bits at every thread count in ``counts``: the products a training step is made of."""
+    generator = torch.Generator().manual_seed(0)
+    weights = [torch.randn(n_in, n_out, generator=generator) / n_in ** 0.5 for n_in, n_out in zip(sizes, sizes[1:])]
+    x = torch.randn(batch, sizes[0], generator=generator)
+
+    def probe():
+        params = [w.clone().requires_grad_() for w in weights]
+        h = x
+        for w in params:
+            h = torch.relu(h @ w)
+        h.square().mean().backward()
+        return [h.detach()] + [p.grad for p in params]
+
+    return _same_bits_at_every_count(probe, counts)
 
 
 def same_encoder_bits_at_every_count(encoder: torch.nn.Module, pixel_shape: tuple[int, ...], batch: int,
                                      counts: tuple[int, ...]) -> bool:
     """``same_bits_at_every_count`` for a convolutional encoder (softac.pixels.Encoder): a forward and backward pass
     of a copy of it on one batch of random frames."""
-    before = torch.get_num_threads()
     pixels = torch.randint(0, 256, (batch, *pixel_shape), dtype=torch.uint8, generator=torch.Generator().manual_seed(0))
-    results = []
-    try:
-        for count in counts:
-            torch.set_num_threads(count)
-            clone = copy.deepcopy(encoder)
-            features = clone(pixels)
-            features.square().mean().backward()
-            results.append([features.detach()] + [p.grad for p in clone.parameters()])
-    finally:
-        torch.set_num_threads(before)
-    return all(torch.equal(a, b) for other in results[1:] for a, b in zip(results[0], other))
+
+    def probe():
+        clone = copy.deepcopy(encoder)
+        features = clone(pixels)
+        features.square().mean().backward()
+        return [features.detach()] + [p.grad for p in clone.parameters()]
+
+    return _same_bits_at_every_count(probe, counts)
 
 
 class ThreadTuner:
