@@ -689,17 +689,11 @@ print("not plotted (no committed results on that robot):", missing)
 # **Figure 6.4.** Learning curves to 100k steps (mean over runs, band from the worst to the best run); the black dashes
 # are the ten published TD3 runs (paper settings, v1 robots). On HalfCheetah, SAC and TD3 pull away from DDPG.
 #
-# **SAC ended above DDPG on both robots in the planned comparison, but narrowly on Hopper. Against TD3 and PPO,
-# three runs do not settle it. With ten runs a side (below), SAC ends above TD3 at its authors' current settings but is
-# not shown above TD3 at its paper's settings.** Table 6.3 compares each learner with SAC at the last evaluation and
-# on the late
-# means. Chapter 5's SAC runs lie above DDPG's on both robots, at the end and on the late means. If the two learners
-# were interchangeable, that would happen with probability at most 0.005 (derived in the Reproducibility notes).
-#
-# On Hopper the result is fragile: the closest runs are 18 apart, and SAC's runs by today's code overlap DDPG's (see
-# the Reproducibility notes). Against TD3 at its authors' current settings, in these three runs, the picture is mixed:
-# on Hopper chapter 5's runs all ended above TD3's, but not on the late means. On HalfCheetah the two overlap. Against
-# PPO, SAC is above on HalfCheetah, while on Hopper PPO has the higher mean.
+# **SAC ended above DDPG on both robots, narrowly on Hopper. Against TD3 and PPO, three runs do not settle it; ten a
+# side against TD3 do (below).** Table 6.3 compares each learner with SAC at the last evaluation and on the late means.
+# Chapter 5's SAC runs lie above DDPG's on both robots, at the end and on the late means. If the two learners were
+# interchangeable, that would happen with probability at most 0.005 (derived in the Reproducibility notes). Against TD3
+# and PPO the three-run picture is mixed; the Reproducibility notes give it robot by robot.
 
 # %%
 PAIRS = [("SAC", label) for label in comparison if label != "SAC"]
@@ -718,25 +712,17 @@ display(table(pair_rows(comparison, PAIRS, ROBOTS)))
 # each test was declared is in the Reproducibility notes.
 #
 # **Against TD3 with its authors' current settings, the test is decided: SAC ends above it** (one-sided $p < 0.001$
-# over both robots). It holds on each robot alone. On HalfCheetah the interquartile means are 4,693 against 3,388
-# ($p < 0.001$); on Hopper, 773 against 367 ($p = 0.012$). The effect is not that every SAC run beats every TD3 run:
-# one TD3 run on Hopper ended above all ten of SAC's. Pick a robot, then one run of each learner on it, at random:
-# SAC's is the higher about 88 times in 100 (chapter 5's probability of improvement).
+# over both robots, and on each robot alone). Pick a robot, then one run of each learner on it, at random: SAC's is the
+# higher about 88 times in 100 (chapter 5's probability of improvement). That is not every run: one TD3 run on Hopper
+# ended above all ten of SAC's.
 #
 # **Against TD3 with its paper's settings, the test is not decided: SAC is not shown to end above it** (one-sided
-# $p = 0.71$ over both robots). Here TD3 also keeps its paper's warm-up: 10,000 random steps on HalfCheetah and 1,000
-# on Hopper, against SAC's 5,000. The interquartile means point opposite ways on the two robots, and neither
-# difference is separated from zero. On HalfCheetah TD3's is the higher, 5,215 against SAC's 4,693, with an interval
-# of the difference from $-893$ to $+192$. On Hopper SAC's is the higher, 773 against 503 ($p = 0.16$ on that robot),
-# and one TD3 run again ended above all ten of SAC's. Picking a robot and one run of each at random, SAC's is the
-# higher 45 times in 100 (26 on HalfCheetah, 64 on Hopper). Its 95% interval, 0.27 to 0.64, includes an even 50.
+# $p = 0.71$). Here TD3 also keeps its paper's warm-up. On HalfCheetah TD3 is the higher, on Hopper SAC, and neither
+# difference is separated from zero. A random pair favours SAC 45 times in 100.
 #
-# So whether SAC is shown above TD3 at 100k steps depends on how TD3 is run, and HalfCheetah is where it shows. There,
-# TD3 with its paper's settings and warm-up (learning rate $10^{-3}$, 400-300 networks, batch 100, 10,000 random
-# steps) ends far higher than TD3 with its authors' current settings after SAC's 5,000 random steps: interquartile
-# means 5,215 against 3,388, with 99 of 100 pairs of runs in the paper settings' favour. That comparison was made after
-# the runs; it is not a declared test. The two arms differ in four settings at once, so these runs cannot say which
-# one matters. On Hopper (1,000 random steps against 5,000) the two TD3 arms overlap, 503 against 367.
+# So whether SAC is shown above TD3 at 100k steps depends on how TD3 is run. On HalfCheetah, TD3 at its paper's
+# settings ends far above TD3 at its current ones. That look came after the runs, and the two arms differ in four
+# settings at once, so it cannot say which setting matters. The Reproducibility notes give both tests robot by robot.
 #
 # The third test, `twin-above-single-critic`, is pending; so far its two sides overlap.
 
@@ -765,42 +751,6 @@ for name, reading in readings.items():
             assert min(a.values()) < max(b.values()) and min(b.values()) < max(a.values()), (name, task)
 
 
-def arm_iqms(reading) -> tuple[dict, dict]:
-    """Each arm's interquartile mean on each robot, {task: IQM} for A and for B."""
-    return tuple({task: iqm(np.array(list(sides[i].values()))) for task, sides in reading.scores.items()}
-                 for i in (0, 1))
-
-
-current = readings["sac-above-td3-current"]
-if OWN_RESULTS and current.complete:  # the paragraph above, number by number
-    sac_iqm, td3_iqm = arm_iqms(current)
-    assert current.comparison.p < 0.001 and current.comparison.p_per_task["HalfCheetah-v5"] < 0.001
-    assert round(current.comparison.p_per_task["Hopper-v5"], 3) == 0.012
-    assert [round(sac_iqm[t]) for t in ROBOTS] == [4_693, 773] and [round(td3_iqm[t]) for t in ROBOTS] == [3_388, 367]
-    hopper_sac, hopper_td3 = current.scores["Hopper-v5"]
-    assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run ... above all ten"
-    assert round(100 * current.comparison.probability) == 88
-paper = readings["sac-above-td3-paper"]
-if OWN_RESULTS and paper.complete:  # the paper-settings paragraph, number by number
-    c = paper.comparison
-    sac_iqm, td3_iqm = arm_iqms(paper)
-    assert not paper.decided and round(c.p, 2) == 0.71 and round(c.p_per_task["Hopper-v5"], 2) == 0.16
-    assert [round(sac_iqm[t]) for t in ROBOTS] == [4_693, 773] and [round(td3_iqm[t]) for t in ROBOTS] == [5_215, 503]
-    low, high = c.difference_interval["HalfCheetah-v5"]
-    assert c.difference["HalfCheetah-v5"] < 0 and (round(low), round(high)) == (-893, 192)  # "includes zero"
-    hopper_sac, hopper_td3 = paper.scores["Hopper-v5"]
-    assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run again ... above all ten"
-    assert round(100 * c.probability) == 45 and c.probability_interval[0] < 0.5 < c.probability_interval[1]
-    per_robot = {t: mean_probability_of_improvement([tuple(list(side.values()) for side in paper.scores[t])])
-                 for t in ROBOTS}
-    assert [round(100 * per_robot[t]) for t in ROBOTS] == [26, 64]
-    assert all(low < 0 < high for low, high in c.difference_interval.values())  # "neither ... separated from zero"
-    if current.complete:  # the two TD3 arms, read after the runs: "far higher" on HalfCheetah, overlap on Hopper
-        td3_arms = {t: (list(paper.scores[t][1].values()), list(current.scores[t][1].values())) for t in ROBOTS}
-        current_td3 = {t: iqm(np.array(td3_arms[t][1])) for t in ROBOTS}
-        assert [round(current_td3[t]) for t in ROBOTS] == [3_388, 367]
-        assert round(100 * mean_probability_of_improvement([td3_arms["HalfCheetah-v5"]])) == 99
-        assert separation_everywhere([td3_arms["Hopper-v5"]]) is None  # "overlap"
 display(table(verdict_rows(readings.values())))
 
 # %% [markdown]
@@ -1230,15 +1180,11 @@ plot_robots(family, ["Hopper-v5"], "The policy family on Hopper-v5, 100k steps",
 #   the entropy bonus, a soft value network, no smoothing and no delay. SAC drops $V$ (one target fewer lagging behind
 #   another) and learns $\alpha$. PPO drops the replay buffer and clips a probability ratio. Target smoothing cut a
 #   spurious spike to a quarter of its height; GAE must tell a time limit from a fall.
-# * **At 100k steps SAC ended above DDPG (2016 settings, a weak baseline) on both robots in the planned comparison,
-#   but narrowly on Hopper.** There the closest runs were 18 apart, and today's code's six SAC runs overlap DDPG's.
-#   Against TD3 at its authors' current settings, ten runs a side settle it: SAC ends above on both robots
-#   (`sac-above-td3-current`, $p < 0.001$). Against TD3 at its paper's settings it does not: SAC is not shown above
-#   (`sac-above-td3-paper`, $p = 0.71$); on HalfCheetah TD3's interquartile mean is the higher, though the interval of
-#   the difference includes zero. Whether SAC is shown ahead at 100k depends on TD3's settings and warm-up. Against PPO
-#   three runs do not settle it. At its authors' current settings our TD3 lies below all ten published runs on
-#   HalfCheetah; at its paper's settings and warm-up it lands among them on both robots, if lower on HalfCheetah
-#   (median 5,241 against 5,683; v5 against v1 robots; see the Reproducibility notes).
+# * **At 100k steps SAC ended above DDPG (2016 settings, a weak baseline) on both robots, narrowly on Hopper. Against
+#   TD3, ten runs a side show that the answer depends on how TD3 is run.** SAC ends above TD3 at its authors' current
+#   settings (`sac-above-td3-current`, $p < 0.001$), but is not shown above TD3 at its paper's settings and warm-up
+#   (`sac-above-td3-paper`, $p = 0.71$). At those settings our TD3 lands among its authors' ten published runs.
+#   Against PPO three runs do not settle it.
 # * **A critic's bias can be measured against the soft Monte-Carlo return, counting only states far enough from the
 #   time limit.** Measured so, one critic overestimated: its $Q$ was about twice its soft return in each of its three
 #   runs. The twin critics' bias was small and slightly negative. Whether that costs return by 100k, three runs cannot
@@ -1556,6 +1502,10 @@ assert (bootstrap_slow - bootstrap_online).abs().max() > 1e-3 and q_target[1].it
 # %% [markdown]
 # ### The comparison, run by run
 #
+# **The three-run picture.** Against TD3 at its authors' current settings, chapter 5's three Hopper runs all ended
+# above TD3's, but not on the late means; on HalfCheetah the two overlap. Against PPO, SAC is above on HalfCheetah,
+# while on Hopper PPO has the higher mean.
+#
 # **SAC on Hopper by today's code.** The closest runs are 18 apart (610 against 592), and chapter 5's Hopper runs came
 # from earlier code. Today's code has six SAC runs there (`ch06-twin-q`, `ch07-undelayed-fresh`), and three of them,
 # 382 to 410, ended below DDPG's best two. Against TD3, today's three lowest end below TD3's 413 and 538.
@@ -1580,6 +1530,62 @@ if today_hopper and all(hopper_end[k] is not None for k in ("SAC", DDPG_LABEL, T
         assert today_hopper[2] < sorted(hopper_end[TD3_LABEL].returns)[-2]  # below TD3's 413 and 538
         assert (today_late < ddpg_late.max()).sum() == 3  # their late means too lie below DDPG's best one
         assert round(hopper_end["SAC"].worst - hopper_end[DDPG_LABEL].best) == 18  # "18 apart (610 against 592)"
+
+# %% [markdown]
+# ### The two TD3 tests, robot by robot
+#
+# **Current settings.** On HalfCheetah the interquartile means are 4,693 (SAC) against 3,388 (TD3), $p < 0.001$; on
+# Hopper 773 against 367, $p = 0.012$.
+#
+# **Paper settings.** TD3 keeps its paper's warm-up: 10,000 random steps on HalfCheetah and 1,000 on Hopper, against
+# SAC's 5,000. On HalfCheetah TD3's interquartile mean is the higher, 5,215 against SAC's 4,693; the interval of the
+# difference runs from $-893$ to $+192$. On Hopper SAC's is the higher, 773 against 503 ($p = 0.16$ on that robot), and
+# one TD3 run again ended above all ten of SAC's. A random pair favours SAC 45 times in 100 (26 on HalfCheetah, 64 on
+# Hopper); the 95% interval, 0.27 to 0.64, includes an even 50.
+#
+# **The two TD3 arms, read after the runs.** On HalfCheetah, TD3 at its paper's settings and warm-up (learning rate
+# $10^{-3}$, 400-300 networks, batch 100, 10,000 random steps) ends far above TD3 at its authors' current settings
+# after SAC's 5,000 random steps: interquartile means 5,215 against 3,388, with 99 of 100 pairs of runs in the paper
+# settings' favour. This is not a declared test. On Hopper (1,000 random steps against 5,000) the two arms overlap, 503
+# against 367.
+
+# %%
+def arm_iqms(reading) -> tuple[dict, dict]:
+    """Each arm's interquartile mean on each robot, {task: IQM} for A and for B."""
+    return tuple({task: iqm(np.array(list(sides[i].values()))) for task, sides in reading.scores.items()}
+                 for i in (0, 1))
+
+
+current = readings["sac-above-td3-current"]
+if OWN_RESULTS and current.complete:  # the paragraph above, number by number
+    sac_iqm, td3_iqm = arm_iqms(current)
+    assert current.comparison.p < 0.001 and current.comparison.p_per_task["HalfCheetah-v5"] < 0.001
+    assert round(current.comparison.p_per_task["Hopper-v5"], 3) == 0.012
+    assert [round(sac_iqm[t]) for t in ROBOTS] == [4_693, 773] and [round(td3_iqm[t]) for t in ROBOTS] == [3_388, 367]
+    hopper_sac, hopper_td3 = current.scores["Hopper-v5"]
+    assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run ... above all ten"
+    assert round(100 * current.comparison.probability) == 88
+paper = readings["sac-above-td3-paper"]
+if OWN_RESULTS and paper.complete:  # the paper-settings paragraph, number by number
+    c = paper.comparison
+    sac_iqm, td3_iqm = arm_iqms(paper)
+    assert not paper.decided and round(c.p, 2) == 0.71 and round(c.p_per_task["Hopper-v5"], 2) == 0.16
+    assert [round(sac_iqm[t]) for t in ROBOTS] == [4_693, 773] and [round(td3_iqm[t]) for t in ROBOTS] == [5_215, 503]
+    low, high = c.difference_interval["HalfCheetah-v5"]
+    assert c.difference["HalfCheetah-v5"] < 0 and (round(low), round(high)) == (-893, 192)  # "includes zero"
+    hopper_sac, hopper_td3 = paper.scores["Hopper-v5"]
+    assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run again ... above all ten"
+    assert round(100 * c.probability) == 45 and c.probability_interval[0] < 0.5 < c.probability_interval[1]
+    per_robot = {t: mean_probability_of_improvement([tuple(list(side.values()) for side in paper.scores[t])])
+                 for t in ROBOTS}
+    assert [round(100 * per_robot[t]) for t in ROBOTS] == [26, 64]
+    assert all(low < 0 < high for low, high in c.difference_interval.values())  # "neither ... separated from zero"
+    if current.complete:  # the two TD3 arms, read after the runs: "far higher" on HalfCheetah, overlap on Hopper
+        td3_arms = {t: (list(paper.scores[t][1].values()), list(current.scores[t][1].values())) for t in ROBOTS}
+        current_td3 = {t: iqm(np.array(td3_arms[t][1])) for t in ROBOTS}
+        assert [round(current_td3[t]) for t in ROBOTS] == [3_388, 367]
+        assert round(100 * mean_probability_of_improvement([td3_arms["HalfCheetah-v5"]])) == 99
+        assert separation_everywhere([td3_arms["Hopper-v5"]]) is None  # "overlap"
 
 # %% [markdown]
 # ### Our TD3 beside its published runs
