@@ -690,10 +690,11 @@ print("not plotted (no committed results on that robot):", missing)
 # are the ten published TD3 runs (paper settings, v1 robots). On HalfCheetah, SAC and TD3 pull away from DDPG.
 #
 # **SAC ended above DDPG on both robots, narrowly on Hopper. Against TD3 and PPO, three runs do not settle it; ten a
-# side against TD3 do (below).** Table 6.3 compares each learner with SAC at the last evaluation and on the late means.
-# Chapter 5's SAC runs lie above DDPG's on both robots, at the end and on the late means. If the two learners were
-# interchangeable, that would happen with probability at most 0.005 (derived in the Reproducibility notes). Against TD3
-# and PPO the three-run picture is mixed; the Reproducibility notes give it robot by robot.
+# side settle one of TD3's two set-ups (next section).** Table 6.3 compares each learner with SAC at the last
+# evaluation and on the late means. Chapter 5's SAC runs lie above DDPG's on both robots, at the end and on the late
+# means. If the two learners were interchangeable, that would happen with probability at most 0.005 (derived in the
+# Reproducibility notes). On Hopper the closest runs are only 18 apart. Against TD3 and PPO the three-run picture is
+# mixed (Table 6.3): each is ahead of SAC on one robot or one reading. The Reproducibility notes give it robot by robot.
 
 # %%
 PAIRS = [("SAC", label) for label in comparison if label != "SAC"]
@@ -712,17 +713,20 @@ display(table(pair_rows(comparison, PAIRS, ROBOTS)))
 # each test was declared is in the Reproducibility notes.
 #
 # **Against TD3 with its authors' current settings, the test is decided: SAC ends above it** (one-sided $p < 0.001$
-# over both robots, and on each robot alone). Pick a robot, then one run of each learner on it, at random: SAC's is the
-# higher about 88 times in 100 (chapter 5's probability of improvement). That is not every run: one TD3 run on Hopper
-# ended above all ten of SAC's.
+# over both robots; it holds on each robot alone too, Table 6.4). Pick a robot, then one run of each learner on it, at
+# random: SAC's is the higher about 88 times in 100 (chapter 5's probability of improvement). SAC does not win every
+# pairing: one TD3 run on Hopper ended above all ten of SAC's.
 #
 # **Against TD3 with its paper's settings, the test is not decided: SAC is not shown to end above it** (one-sided
-# $p = 0.71$). Here TD3 also keeps its paper's warm-up. On HalfCheetah TD3 is the higher, on Hopper SAC, and neither
-# difference is separated from zero. A random pair favours SAC 45 times in 100.
+# $p = 0.71$). Here TD3 also keeps its paper's warm-up: 10,000 random steps on HalfCheetah and 1,000 on Hopper, where
+# every other arm takes SAC's 5,000. TD3's interquartile mean is the higher on HalfCheetah, SAC's on Hopper, and each
+# difference's 95% interval includes zero. A random pair favours SAC 45 times in 100, with an interval (27 to 64) that
+# includes an even 50.
 #
-# So whether SAC is shown above TD3 at 100k steps depends on how TD3 is run. On HalfCheetah, TD3 at its paper's
-# settings ends far above TD3 at its current ones. That look came after the runs, and the two arms differ in four
-# settings at once, so it cannot say which setting matters. The Reproducibility notes give both tests robot by robot.
+# So whether SAC is *shown* above TD3 at 100k steps depends on how TD3 is run. On HalfCheetah, TD3 at its paper's
+# settings ends far above TD3 at its current ones (interquartile means 5,215 against 3,388). That comparison came after
+# the runs. The two arms differ in four settings at once (learning rate, networks, batch and warm-up), so it cannot say
+# which one matters. The Reproducibility notes give both tests robot by robot.
 #
 # The third test, `twin-above-single-critic`, is pending; so far its two sides overlap.
 
@@ -1181,9 +1185,10 @@ plot_robots(family, ["Hopper-v5"], "The policy family on Hopper-v5, 100k steps",
 #   another) and learns $\alpha$. PPO drops the replay buffer and clips a probability ratio. Target smoothing cut a
 #   spurious spike to a quarter of its height; GAE must tell a time limit from a fall.
 # * **At 100k steps SAC ended above DDPG (2016 settings, a weak baseline) on both robots, narrowly on Hopper. Against
-#   TD3, ten runs a side show that the answer depends on how TD3 is run.** SAC ends above TD3 at its authors' current
-#   settings (`sac-above-td3-current`, $p < 0.001$), but is not shown above TD3 at its paper's settings and warm-up
-#   (`sac-above-td3-paper`, $p = 0.71$). At those settings our TD3 lands among its authors' ten published runs.
+#   TD3, whether SAC is shown ahead depends on how TD3 is run.** With ten runs a side, SAC ends above TD3 at its
+#   authors' current settings (`sac-above-td3-current`, $p < 0.001$), but is not shown above TD3 at its paper's
+#   settings and warm-up (`sac-above-td3-paper`, $p = 0.71$). At current settings our TD3 ends below all ten of its
+#   authors' published HalfCheetah runs; at the paper's, among them (v5 against v1 robots; Reproducibility notes).
 #   Against PPO three runs do not settle it.
 # * **A critic's bias can be measured against the soft Monte-Carlo return, counting only states far enough from the
 #   time limit.** Measured so, one critic overestimated: its $Q$ was about twice its soft return in each of its three
@@ -1267,7 +1272,9 @@ if all(done for name, done in complete.items() if name != "ch06-sac-beta-100k"):
         beta_pairs = paired_evaluations(plan, "ch06-sac-beta-100k", "Hopper-v5", 100_000)
         assert len(beta_pairs) == 3 and len({np.sign(d - s_) for d, s_ in beta_pairs.values()}) == 2
     print("every sentence of the list above holds on the committed results"
-          + (", except those on the declared tests listed below" if stale else ""))
+          + (", except those on the declared tests listed below" if stale else "")
+          + " (the declared tests' verdicts in Table 6.4; their figures and the published TD3 runs' in the "
+            "Reproducibility notes' cells)")
 else:  # only simulated results (the chapter's tests) may be incomplete: the book's own are not
     assert not OWN_RESULTS, {name: done for name, done in complete.items() if not done}
     print("not every experiment of this chapter is complete: the list above is not checked")
@@ -1506,7 +1513,8 @@ assert (bootstrap_slow - bootstrap_online).abs().max() > 1e-3 and q_target[1].it
 # above TD3's, but not on the late means; on HalfCheetah the two overlap. Against PPO, SAC is above on HalfCheetah,
 # while on Hopper PPO has the higher mean.
 #
-# **SAC on Hopper by today's code.** The closest runs are 18 apart (610 against 592), and chapter 5's Hopper runs came
+# **SAC on Hopper by today's code.** On Hopper, SAC's lowest run and DDPG's highest are 18 apart (610 against 592), and
+# chapter 5's Hopper runs came
 # from earlier code. Today's code has six SAC runs there (`ch06-twin-q`, `ch07-undelayed-fresh`), and three of them,
 # 382 to 410, ended below DDPG's best two. Against TD3, today's three lowest end below TD3's 413 and 538.
 
@@ -1535,7 +1543,7 @@ if today_hopper and all(hopper_end[k] is not None for k in ("SAC", DDPG_LABEL, T
 # ### The two TD3 tests, robot by robot
 #
 # **Current settings.** On HalfCheetah the interquartile means are 4,693 (SAC) against 3,388 (TD3), $p < 0.001$; on
-# Hopper 773 against 367, $p = 0.012$.
+# Hopper 773 against 367, $p = 0.012$. One TD3 run on Hopper ended above all ten of SAC's.
 #
 # **Paper settings.** TD3 keeps its paper's warm-up: 10,000 random steps on HalfCheetah and 1,000 on Hopper, against
 # SAC's 5,000. On HalfCheetah TD3's interquartile mean is the higher, 5,215 against SAC's 4,693; the interval of the
@@ -1557,7 +1565,7 @@ def arm_iqms(reading) -> tuple[dict, dict]:
 
 
 current = readings["sac-above-td3-current"]
-if OWN_RESULTS and current.complete:  # the paragraph above, number by number
+if OWN_RESULTS and current.complete:  # 'Current settings' above and the main text's paragraph, number by number
     sac_iqm, td3_iqm = arm_iqms(current)
     assert current.comparison.p < 0.001 and current.comparison.p_per_task["HalfCheetah-v5"] < 0.001
     assert round(current.comparison.p_per_task["Hopper-v5"], 3) == 0.012
@@ -1566,21 +1574,22 @@ if OWN_RESULTS and current.complete:  # the paragraph above, number by number
     assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run ... above all ten"
     assert round(100 * current.comparison.probability) == 88
 paper = readings["sac-above-td3-paper"]
-if OWN_RESULTS and paper.complete:  # the paper-settings paragraph, number by number
+if OWN_RESULTS and paper.complete:  # 'Paper settings' above and the main text's paragraph, number by number
     c = paper.comparison
     sac_iqm, td3_iqm = arm_iqms(paper)
     assert not paper.decided and round(c.p, 2) == 0.71 and round(c.p_per_task["Hopper-v5"], 2) == 0.16
     assert [round(sac_iqm[t]) for t in ROBOTS] == [4_693, 773] and [round(td3_iqm[t]) for t in ROBOTS] == [5_215, 503]
     low, high = c.difference_interval["HalfCheetah-v5"]
-    assert c.difference["HalfCheetah-v5"] < 0 and (round(low), round(high)) == (-893, 192)  # "includes zero"
+    assert c.difference["HalfCheetah-v5"] < 0 and (round(low), round(high)) == (-893, 192)  # "-893 to +192"
     hopper_sac, hopper_td3 = paper.scores["Hopper-v5"]
     assert sum(v > max(hopper_sac.values()) for v in hopper_td3.values()) == 1  # "one TD3 run again ... above all ten"
     assert round(100 * c.probability) == 45 and c.probability_interval[0] < 0.5 < c.probability_interval[1]
+    assert [round(x, 2) for x in c.probability_interval] == [0.27, 0.64]  # "0.27 to 0.64"
     per_robot = {t: mean_probability_of_improvement([tuple(list(side.values()) for side in paper.scores[t])])
                  for t in ROBOTS}
     assert [round(100 * per_robot[t]) for t in ROBOTS] == [26, 64]
-    assert all(low < 0 < high for low, high in c.difference_interval.values())  # "neither ... separated from zero"
-    if current.complete:  # the two TD3 arms, read after the runs: "far higher" on HalfCheetah, overlap on Hopper
+    assert all(low < 0 < high for low, high in c.difference_interval.values())  # "each ... interval includes zero"
+    if current.complete:  # the two TD3 arms, read after the runs: "far above" on HalfCheetah, overlap on Hopper
         td3_arms = {t: (list(paper.scores[t][1].values()), list(current.scores[t][1].values())) for t in ROBOTS}
         current_td3 = {t: iqm(np.array(td3_arms[t][1])) for t in ROBOTS}
         assert [round(current_td3[t]) for t in ROBOTS] == [3_388, 367]
