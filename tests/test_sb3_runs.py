@@ -68,6 +68,8 @@ def test_sb3_models_make_no_logger_folder_in_the_temp_dir(tmp_path, monkeypatch)
     from softac.lab.sb3 import SB3Trainer, sb3_model
     from stable_baselines3 import SAC as SB3SAC
 
+    import torch._dynamo  # noqa: F401  torch's own cache folder is made on this first import (an optimizer's first
+    # step makes it): imported here, before the temp dir moves, so the test sees only what the logger makes
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     monkeypatch.delenv("SB3_LOGDIR", raising=False)
     config = SACConfig(hidden=(16, 16), random_steps=10, batch_size=8, buffer_size=100)

@@ -880,13 +880,25 @@ def price_per_step(algo: str, env_id: str, own: float | None,
     return None, False
 
 
-def _check_time_to_finish(run: Run, target: int, stop: "Stop", results_root: Path):
-    """For a run that cannot resume: raise RunSkipped if, at the steps/s measured for this algorithm and robot,
-    it would not reach ``target`` before the deadline (work stopped by the deadline would be thrown away)."""
+WHOLE_RUNS_MARGIN = 1.15  # --whole-runs starts a run only if 1.15 times its estimated time fits: rates drift with load
+
+
+def _check_time_to_finish(run: Run, target: int, stop: "Stop", results_root: Path, steps_done: int = 0,
+                          packed: int = 1):
+    """For a run that cannot resume (or any run, under ``--whole-runs``: one cut short on this machine is lost if the
+    next session gets another): raise RunSkipped if, at the steps/s measured for this algorithm and robot, it would
+    not go from ``steps_done`` to ``target`` before the deadline. ``packed``: the runs in its process; a rate
+    measured at another pack size is converted at equal throughput per process (the conversion errs towards not
+    starting a pack: packing raises the throughput)."""
     if stop.deadline is None:
         return
     metas = [json.loads(path.read_text()) for path in (results_root / run.results).glob(f"{run.env_id}_seed*.json")]
     metas = [m for m in metas if m.get("algo") == run.algo]
+    size = lambda m: 1 + len(m.get("packed_with", []))  # noqa: E731  (the runs in the process that made m)
+    if packed > 1 or any(size(m) > 1 for m in metas):  # a rate at this pack size, else one converted to it
+        metas = [m for m in metas if size(m) == packed] or [
+            {**m, **{k: m[k] * size(m) / packed for k in ("env_steps_per_s", "learning_steps_per_s") if m.get(k)}}
+            for m in metas]
     # a finished run's whole-run rate; else a stopped one's learning-phase rate (slower than the whole run's: the
     # estimate errs towards not starting). A stopped run's whole-run rate would count the fast random phase.
     rates = [m["env_steps_per_s"] for m in metas if m.get("finished") and m.get("env_steps_per_s")] or [
@@ -905,9 +917,14 @@ def _check_time_to_finish(run: Run, target: int, stop: "Stop", results_root: Pat
         how = f"another robot's measured {float(np.median(others)):.0f} less 25%,"
     else:
         rate, how = UNMEASURED_STEPS_PER_S, "an assumed"
-    needed, left = target / rate, stop.deadline - time.time()
-    if needed > left:
-        raise RunSkipped(f"not started: a {run.algo} run cannot resume, and {target:,} steps at {how} "
+    restarts = run.algo in RESTARTS
+    steps = target if restarts else target - steps_done
+    needed, left = steps / rate, stop.deadline - time.time()
+    margin = 1.0 if restarts else WHOLE_RUNS_MARGIN
+    if needed * margin > left:
+        why = (f"a {run.algo} run cannot resume, and" if restarts else
+               f"--whole-runs, and {'a pack of ' + str(packed) + ': ' if packed > 1 else ''}the")
+        raise RunSkipped(f"not started: {why} {steps:,} steps at {how} "
                          f"{rate:.0f} steps/s take about {needed / 3600:.2f} h; the deadline is "
                          f"{max(left, 0) / 3600:.2f} h away")
 
@@ -923,8 +940,9 @@ class Stop:
     episodes, and between loading a run's checkpoint, building its trainer and restoring it (``work_on``), so that a
     worker stops within about one episode or one of those steps, not after a whole evaluation or a run's set-up."""
 
-    def __init__(self, deadline: float | None = None):
+    def __init__(self, deadline: float | None = None, whole_runs: bool = False):
         self.deadline, self.signalled = deadline, False
+        self.whole_runs = whole_runs  # start only runs that the deadline leaves time to finish (the worker checks)
 
     def __call__(self) -> bool:
         """The loop's check, once after each environment step."""
@@ -1582,14 +1600,42 @@ def _pack_companions(item: Item, todo: list[Item], pack: int, root: Path | None)
     return companions
 
 
+def _steps_done(run: Run, root: Path | None) -> int:
+    """Where a run would start: its checkpoint's step count, a continuation's source step count, else 0."""
+    try:
+        local = RunFiles(run, root).progress()
+    except DamagedProgressError:
+        local = None  # unknown until its checkpoint is loaded: counted as not begun (errs towards not starting)
+    if local is not None:
+        return local["steps_done"]
+    return run.start_steps if run.start_from else 0
+
+
+def _fit_pack(item: Item, companions: list, stop: Stop, results_root: Path, root: Path | None) -> list:
+    """Under ``--whole-runs``: the companions with which ``item`` finishes before the deadline, the last ones
+    dropped (their locks closed) until the pack fits; a smaller pack finishes sooner. RunSkipped if even ``item``
+    alone would not (each packed run is at ``item``'s step count)."""
+    steps_done = _steps_done(item.run, root)
+    while True:
+        try:
+            _check_time_to_finish(item.run, item.steps, stop, results_root, steps_done, packed=1 + len(companions))
+            return companions
+        except RunSkipped:
+            if not companions:
+                raise
+            companions.pop()[1].close()
+
+
 def worker(plan_path: str, job: int, deadline: float | None, only: str | None, results_root: str | None,
-           root: str | None, interactive: bool, pack: int = 1):
+           root: str | None, interactive: bool, pack: int = 1, whole_runs: bool = False):
     """One worker process: take the first unfinished, unlocked run; work on it (with up to ``pack`` - 1 more runs
-    that differ from it only in the seed, in one process: ``work_on_pack``); repeat until none is left."""
+    that differ from it only in the seed, in one process: ``work_on_pack``); repeat until none is left. With
+    ``whole_runs``, a run (or pack) that the deadline would cut short is not started: the worker takes the next
+    that fits (a stopped run's checkpoint stays on this machine, and the next session may get another)."""
     import torch
 
     torch.set_num_threads(1)
-    stop = Stop(deadline)
+    stop = Stop(deadline, whole_runs)
 
     def on_signal(signum, frame):
         stop.signalled = True
@@ -1614,6 +1660,8 @@ def worker(plan_path: str, job: int, deadline: float | None, only: str | None, r
                 if run_progress(item.run, plan.results_root, root_path)["steps_done"] >= item.steps:
                     break  # another worker finished it while we looked
                 companions = _pack_companions(item, todo, pack, root_path)
+                if whole_runs:
+                    companions = _fit_pack(item, companions, stop, plan.results_root, root_path)
                 packed = [item] + [other for other, _ in companions]
                 label = item.run.key + (f" (+ {len(companions)} packed: seeds "
                                         f"{', '.join(str(o.run.seed) for o in packed)})" if companions else "")
@@ -1654,9 +1702,10 @@ def worker(plan_path: str, job: int, deadline: float | None, only: str | None, r
 
 
 def work(plan_path=None, jobs: int = 1, deadline: float | None = None, only: str | None = None,
-         results_root=None, root=None, pack: int = 1) -> int:
+         results_root=None, root=None, pack: int = 1, whole_runs: bool = False) -> int:
     """Run ``jobs`` worker processes (one thread each) until the queue is empty or the deadline passes; each packs
-    up to ``pack`` runs that differ only in their seed into its process (``work_on_pack``)."""
+    up to ``pack`` runs that differ only in their seed into its process (``work_on_pack``). ``whole_runs``: start
+    only what finishes before the deadline (``worker``)."""
     import multiprocessing as mp
 
     plan = load_plan(plan_path, results_root)  # a bad plan fails here, before any process starts
@@ -1664,7 +1713,8 @@ def work(plan_path=None, jobs: int = 1, deadline: float | None = None, only: str
     context = mp.get_context("spawn")
     interactive = sys.stderr.isatty()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    args = (str(plan.path), deadline, only, str(plan.results_root), str(root) if root else None, interactive, pack)
+    args = (str(plan.path), deadline, only, str(plan.results_root), str(root) if root else None, interactive, pack,
+            whole_runs)
     processes = [context.Process(target=worker, args=(args[0], job, *args[1:]), daemon=False) for job in range(jobs)]
     stopping = []
 
@@ -1818,6 +1868,9 @@ def add_cli(subparsers):
     w.add_argument("--only", default=None, help="only runs or experiments matching this regular expression")
     w.add_argument("--pack", type=int, default=1, metavar="S",
                    help="train up to S runs that differ only in their seed in one worker process (SAC; default 1)")
+    w.add_argument("--whole-runs", action="store_true",
+                   help="start only runs (and packs) that the measured rate says finish before the deadline; "
+                        "the others wait (a stopped run's checkpoint stays on this machine only)")
     w.add_argument("--ray", default=None, metavar="ADDRESS", help="run on a Ray cluster ('auto', or host:port)")
     w.add_argument("--plan", default=None, help="the plan file (default book/runs.toml)")
     w.add_argument("--results", default=None, help="the results folder (default book/results)")
@@ -1847,6 +1900,10 @@ def _cli_work(args) -> int:
         raise CLIError(f"--pack must be >= 1, got {args.pack}")
     if args.pack > 1 and args.ray:
         raise CLIError("--pack is for local workers; the Ray backend runs one run per task")
+    if args.whole_runs and args.ray:
+        raise CLIError("--whole-runs is for local workers")
+    if args.whole_runs and args.hours is None and args.until is None:
+        raise CLIError("--whole-runs needs a deadline: --hours H or --until HH:MM")
     if args.only is not None:
         try:
             re.compile(args.only)  # else every worker process would die of it, each with a traceback
@@ -1868,5 +1925,7 @@ def _cli_work(args) -> int:
         return 1 if any("failed" in meta for meta in outcomes) else 0
     when = time.strftime("%H:%M", time.localtime(deadline)) if deadline else "the queue is empty"
     packing = f", up to {args.pack} runs per job" if args.pack > 1 else ""
-    print(f"softac runs: {args.jobs} job(s){packing} until {when}; checkpoints in {runs_dir()}", flush=True)
-    return work(plan.path, args.jobs, deadline, args.only, plan.results_root, pack=args.pack)
+    whole = ", only runs that finish by then" if args.whole_runs else ""
+    print(f"softac runs: {args.jobs} job(s){packing} until {when}{whole}; checkpoints in {runs_dir()}", flush=True)
+    return work(plan.path, args.jobs, deadline, args.only, plan.results_root, pack=args.pack,
+                whole_runs=args.whole_runs)
