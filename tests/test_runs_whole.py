@@ -2,7 +2,6 @@
 checkpoint stays on its machine, and the next session may get another), shrinking a pack that would not, and takes
 the next run that fits; a run measured at another pack size is priced at equal throughput per process."""
 import json
-import textwrap
 import time
 from pathlib import Path
 
@@ -10,19 +9,9 @@ import pytest
 
 from softac.cli import main
 from softac.lab import runs
+from tests.test_runs_pack import write_plan
 
 TINY = "{ hidden = [32, 32], random_steps = 100, batch_size = 32 }"
-
-
-def write_plan(folder: Path, experiments: str) -> Path:
-    plan = folder / "plan.toml"
-    plan.write_text(textwrap.dedent("""\
-        [defaults]
-        eval_every = 100
-        eval_episodes = 1
-        checkpoint_every = 100
-        """) + textwrap.dedent(experiments))
-    return plan
 
 
 def experiment(name: str, seeds, steps: int) -> str:
