@@ -166,3 +166,42 @@ def test_an_arm_is_read_at_its_own_step(tmp_path):
         (results / f"three/Pendulum-v1_seed{seed}.csv").write_text("step,return_mean\n500,-900\n1000,50\n")
     reading = read_hypothesis(plan, "sac-above-td3")
     assert list(reading.scores["Pendulum-v1"][1].values()) == [-900.0] * 3 and reading.comparison.probability == 1.0
+
+
+def _publish_full(results, key, step, value, **meta):
+    """A run's CSV and metadata with every field the results loader reads."""
+    import json
+
+    path = results / f"{key}.csv"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"step,return_mean,return_std,return_min,return_max,wall_time_s\n{step},{value},0,{value},{value},1\n")
+    env_id, seed = path.stem.rsplit("_seed", 1)
+    path.with_suffix(".json").write_text(json.dumps({
+        "env_id": env_id, "seed": int(seed), "steps_target": step, "steps_done": step, "config": {},
+        "softac_version": "0", "torch": "0", "cpu": "test", "env_steps_per_s": 1.0, "wall_time_s": 1.0,
+        "command": "test", **meta}))
+
+
+def test_the_hypotheses_table_reads_each_declared_test_and_its_core_hours(tmp_path, capsys):
+    from softac.cli import main
+    from softac.lab.stats import hypotheses_rows
+
+    path = plan_with(tmp_path, GOOD)
+    results = tmp_path / "results"
+    plan = runs.load_plan(path, results_root=results)
+    sac = {0: "one/Pendulum-v1_seed0", 1: "one/Pendulum-v1_seed1", 2: "two/Pendulum-v1_seed2"}
+    for seed, key in sac.items():
+        _publish_full(results, key, 1000, -150 + seed, algo="sac", core_hours=0.25, learning_steps_per_cpu_s=100.0)
+    (row,) = hypotheses_rows(plan)
+    assert (row["hypothesis"], row["seeds in"], row["state"], row["p"]) == ("sac-above-td3", "3 v 0 of 3", "pending", "")
+    assert row["core-h spent"] == "0.8"  # three SAC runs at 0.25
+    assert row["core-h left"].startswith("~")  # TD3 is priced at SAC's rate on the robot: a guess
+    for seed in range(3):
+        _publish_full(results, f"three/Pendulum-v1_seed{seed}", 1000, -400 + seed, algo="td3")
+    (row,) = hypotheses_rows(plan)
+    assert (row["seeds in"], row["state"], row["p"], row["P(A > B)"]) == ("3 v 3 of 3", "decided", "0.05", "1.00")
+    assert row["A - B [95%]"].startswith("Pendulum-v1 250 [") and row["core-h left"] == "0.0"
+    assert main(["runs", "hypotheses", "--plan", str(path), "--results", str(results)]) == 0
+    out = capsys.readouterr().out
+    assert "| sac-above-td3 | 4 | 2026-12-23 | 3 v 3 of 3 | decided | 0.05 |" in out
+    assert "sac-above-td3: SAC ends above TD3 (A = SAC; B = TD3; return at 1,000 steps" in out

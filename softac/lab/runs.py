@@ -1861,6 +1861,10 @@ def add_cli(subparsers):
     s.add_argument("--plan", default=None, help="the plan file (default book/runs.toml)")
     s.add_argument("--results", default=None, help="the results folder (default book/results)")
     s.set_defaults(func=_cli_status)
+    h = sub.add_parser("hypotheses", help="every declared comparison: seeds in, verdict, p, difference, core-hours")
+    h.add_argument("--plan", default=None, help="the plan file (default book/runs.toml)")
+    h.add_argument("--results", default=None, help="the results folder (default book/results)")
+    h.set_defaults(func=_cli_hypotheses)
     w = sub.add_parser("work", help="work through the unfinished runs; checkpoint and stop at the deadline")
     w.add_argument("--jobs", type=int, default=1, help="worker processes, one thread each (default 1)")
     w.add_argument("--hours", type=float, default=None, help="stop after this many hours")
@@ -1879,6 +1883,18 @@ def add_cli(subparsers):
 
 def _cli_status(args) -> int:
     print(status_table(_cli_plan(args)))
+    return 0
+
+
+def _cli_hypotheses(args) -> int:
+    from softac.lab.stats import hypotheses_rows, markdown_table
+
+    plan = _cli_plan(args)
+    print(markdown_table(hypotheses_rows(plan)))
+    print("\nA and B as each declaration names them (its claim, in the declared direction):")
+    for name, h in plan.hypotheses.items():
+        print(f"  {name}: {h.claim} (A = {h.a.label}; B = {h.b.label}; {h.measure} at {h.step:,} steps, "
+              f"{h.test}, alpha {h.alpha})")
     return 0
 
 

@@ -492,3 +492,38 @@ def iqm_difference_interval(a: SeedStatistics, b: SeedStatistics, confidence: fl
              for side in (a, b)]
     low, high = np.percentile(draws[0] - draws[1], [50 * (1 - confidence), 50 * (1 + confidence)])
     return float(low), float(high)
+
+
+# ---------------------------------------------------------------------------------------------- every declared test
+def hypotheses_rows(plan) -> list[dict]:
+    """One row per declared comparison of the plan (``softac runs hypotheses``): its chapter and declaration date, the
+    seeds in, its state (pending, decided, not decided), the declared test's p, the IQM difference A - B on each task
+    with its 95% interval, the probability that A's run is the higher, and the core-hours its arms' committed runs
+    took (as their metadata records them; a kept_share test's sweep not included) and still need (priced as
+    ``softac runs status`` prices them, from the committed metadata; '~' where some of it is a guess)."""
+    from softac.lab.results import experiment_state
+    from softac.lab.runs import published_meta
+
+    rows = []
+    for name, h in plan.hypotheses.items():
+        reading = read_hypothesis(plan, name)
+        c = reading.comparison
+        keys = {key for arm in (h.a, h.b) for by_seed in arm.runs.values() for key in by_seed.values()}
+        spent = sum((published_meta(plan.runs[key], plan.results_root) or {}).get("core_hours") or 0.0
+                    for key in keys)
+        states = [experiment_state(plan, e) for e in dict.fromkeys(h.a.experiments + h.b.experiments)]
+        left = None if any(s.core_hours_left is None for s in states) else sum(s.core_hours_left for s in states)
+        guess = "~" if any(s.guessed for s in states) and left else ""
+        a_in, b_in = reading.seeds_in
+        row = {"hypothesis": name, "chapter": h.chapter, "declared": h.declared,
+               "seeds in": f"{a_in} v {b_in} of {reading.seeds_declared}",
+               "state": "pending" if c is None else "decided" if reading.decided else "not decided",
+               "p": "" if c is None else f"{c.p:.3g}",
+               "A - B [95%]": "" if c is None else "; ".join(
+                   f"{task} {_number(c.difference[task])} [{_number(c.difference_interval[task][0])}, "
+                   f"{_number(c.difference_interval[task][1])}]" for task in h.tasks),
+               "P(A > B)": "" if c is None else f"{c.probability:.2f}",
+               "core-h spent": f"{spent:.1f}",
+               "core-h left": "?" if left is None else f"{guess}{left:.1f}"}
+        rows.append(row)
+    return rows
