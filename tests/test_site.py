@@ -72,6 +72,25 @@ def test_landing_page_is_the_readmes_front_matter_linking_every_chapter_and_exer
     assert not any(".ipynb" in link for link in links)  # the README's notebook links now point at the pages
 
 
+@pytest.mark.site
+@needs_book
+def test_the_findings_page_lists_every_declared_comparison_with_its_state_and_chapter(quick_site):
+    from softac.lab.runs import load_plan
+    from softac.lab.stats import read_hypothesis
+
+    plan = load_plan()
+    page = quick_site / "findings.html"
+    text = " ".join(_text(page).split())
+    for name in plan.hypotheses:
+        reading = read_hypothesis(plan, name)
+        state = "pending" if not reading.complete else "decided" if reading.decided else "not decided"
+        assert f"{name} " in text and f"{reading.seeds_in[0]} v {reading.seeds_in[1]} of {reading.seeds_declared} {state}" in text, name
+    links = set(re.findall(r'href="([^"#]+)"', page.read_text()))
+    assert {f"chapters/{c.stem}.html" for c in book.chapter_sources()
+            if int(c.stem[:2]) in {h.chapter for h in plan.hypotheses.values()}} <= links
+    assert 'href="findings.html"' in (quick_site / "index.html").read_text()
+
+
 def _outside_fences(lines):
     """The lines outside fenced code blocks (an algorithm box's "eq. (tag)" is code, not a link)."""
     inside = False

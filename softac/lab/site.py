@@ -135,9 +135,10 @@ def chapter_page(source: Path) -> str:
     return f"chapters/{source.stem}"
 
 
-def landing_page(readme: str, chapters: list[Path], exercises: list[Path]) -> str:
+def landing_page(readme: str, chapters: list[Path], exercises: list[Path], findings: bool = False) -> str:
     """The README's title, opening paragraphs and LANDING_SECTIONS, with links to the notebooks pointed at their
-    pages, followed by the book's table of contents (chapters in order, then the exercise sets)."""
+    pages, followed by the book's table of contents (chapters in order, then the exercise sets, then the findings
+    page where the book has one)."""
     parts = re.split(r"(?m)^## ", readme)
     opening, sections = parts[0], {p.split("\n", 1)[0].strip(): "## " + p for p in parts[1:]}
     text = opening.rstrip() + "\n\n" + "".join(sections[name].rstrip() + "\n\n"
@@ -147,7 +148,43 @@ def landing_page(readme: str, chapters: list[Path], exercises: list[Path]) -> st
     toc = ["```{toctree}", ":caption: Chapters", ":hidden:", "", *[f"{chapter_page(s)}" for s in chapters], "```",
            "", "```{toctree}", ":caption: Exercises", ":hidden:", "", *[f"exercises/{s.stem}" for s in exercises],
            "```", ""]
+    if findings:
+        toc += ["```{toctree}", ":caption: Findings", ":hidden:", "", FINDINGS, "```", ""]
+        text += "\nThe [findings](findings.md) page lists every comparison declared before its runs, with its verdict.\n\n"
     return text + "\n".join(toc)
+
+
+FINDINGS = "findings"  # the page of the plan's declared comparisons (``findings_page``), if the book has a plan
+
+
+def findings_page(plan_path: Path, results_root: Path, chapters: list[Path]) -> str:
+    """Every comparison the run plan declared before its runs, as it stands on the committed results: the table of
+    ``softac runs hypotheses`` with each chapter number linked to its page, then each claim and its arms."""
+    from softac.lab.runs import load_plan
+    from softac.lab.stats import hypotheses_rows, markdown_table
+
+    plan = load_plan(plan_path, results_root)
+    pages = {int(c.stem[:2]): chapter_page(c) for c in chapters}
+    rows = []
+    for row in hypotheses_rows(plan):
+        number = row["chapter"]
+        link = f"[{number}]({pages[number]}.py)" if number in pages else str(number)
+        rows.append({"comparison": f"`{row['hypothesis']}`", "chapter": link, "seeds in": row["seeds in"],
+                     "state": row["state"], "p": row["p"], "A - B [95%]": row["A - B [95%]"],
+                     "P(A > B)": row["P(A > B)"]})
+    claims = [f"* `{name}` (chapter {h.chapter}, declared {h.declared}): {h.claim}. A is {h.a.label}; B is "
+              f"{h.b.label}; {h.measure.replace('_', ' ')} at {h.step:,} steps, {h.seeds_per_arm} seeds a side."
+              for name, h in plan.hypotheses.items()]
+    return "\n".join([
+        "# Findings: the comparisons fixed before their runs", "",
+        "Each comparison below was written into the run plan (`book/runs.toml`) before any of its new runs started:",
+        "the claim in one sentence, its two arms, the measure and the step, the direction, the test and the seeds.",
+        "It reads *pending* until every declared run is committed. Then a one-sided rank test in the declared",
+        "direction decides it at 5% or does not. Chapter 5 explains the test, the interquartile mean (IQM) and its",
+        "interval. The difference is A's IQM minus B's on each robot (or perturbation), with its 95% bootstrap interval; P(A > B) is",
+        "the chance that a random run of A ends above a random run of B. This page is built from the plan and the",
+        "committed results, like `softac runs hypotheses`.", "",
+        markdown_table(rows), "", "## The claims", "", *claims, ""])
 
 
 def exercise_page(source: Path) -> str:
@@ -191,7 +228,10 @@ def stage(src: Path, mode: str) -> list[str]:
     chapters, exercises = chapter_sources(), exercise_sources()
     if not chapters:
         raise BookError(f"no chapters (book/NN_*.py) under {BOOK}")
-    pages = {"index.md": landing_page(README.read_text(), chapters, exercises)}
+    plan_path = BOOK / "runs.toml"
+    pages = {"index.md": landing_page(README.read_text(), chapters, exercises, findings=plan_path.exists())}
+    if plan_path.exists():
+        pages[f"{FINDINGS}.md"] = findings_page(plan_path, BOOK / "results", chapters)
     digest = inputs_digest()
     pages.update({f"{chapter_page(c)}.py": staged_chapter(c.read_text(), mode, digest) for c in chapters})
     pages.update({f"exercises/{e.stem}.md": exercise_page(e) for e in exercises})
