@@ -150,7 +150,8 @@ def landing_page(readme: str, chapters: list[Path], exercises: list[Path], findi
            "```", ""]
     if findings:
         toc += ["```{toctree}", ":caption: Findings", ":hidden:", "", FINDINGS, "```", ""]
-        text += "\nThe [findings](findings.md) page lists every comparison declared before its runs, with its verdict.\n\n"
+        text += ("\nThe [findings](findings.md) page lists every comparison declared before its runs, with its "
+                 "verdict.\n\n")
     return text + "\n".join(toc)
 
 
@@ -181,9 +182,9 @@ def findings_page(plan_path: Path, results_root: Path, chapters: list[Path]) -> 
         "the claim in one sentence, its two arms, the measure and the step, the direction, the test and the seeds.",
         "It reads *pending* until every declared run is committed. Then a one-sided rank test in the declared",
         "direction decides it at 5% or does not. Chapter 5 explains the test, the interquartile mean (IQM) and its",
-        "interval. The difference is A's IQM minus B's on each robot (or perturbation), with its 95% bootstrap interval; P(A > B) is",
-        "the chance that a random run of A ends above a random run of B. This page is built from the plan and the",
-        "committed results, like `softac runs hypotheses`.", "",
+        "interval. The difference is A's IQM minus B's on each robot (or perturbation), with its 95% bootstrap",
+        "interval; P(A > B) is the chance that a random run of A ends above a random run of B. This page is built",
+        "from the plan and the committed results, like `softac runs hypotheses`.", "",
         markdown_table(rows), "", "## The claims", "", *claims, ""])
 
 
