@@ -193,15 +193,18 @@ def test_the_hypotheses_table_reads_each_declared_test_and_its_core_hours(tmp_pa
     for seed, key in sac.items():
         _publish_full(results, key, 1000, -150 + seed, algo="sac", core_hours=0.25, learning_steps_per_cpu_s=100.0)
     (row,) = hypotheses_rows(plan)
-    assert (row["hypothesis"], row["seeds in"], row["state"], row["p"]) == ("sac-above-td3", "3 v 0 of 3", "pending", "")
+    assert (row["hypothesis"], row["scores in"], row["state"], row["p"]) == ("sac-above-td3", "3 v 0 of 3", "pending", "")
     assert row["core-h spent"] == "0.8"  # three SAC runs at 0.25
     assert row["core-h left"].startswith("~")  # TD3 is priced at SAC's rate on the robot: a guess
     for seed in range(3):
         _publish_full(results, f"three/Pendulum-v1_seed{seed}", 1000, -400 + seed, algo="td3")
     (row,) = hypotheses_rows(plan)
-    assert (row["seeds in"], row["state"], row["p"], row["P(A > B)"]) == ("3 v 3 of 3", "decided", "0.05", "1.00")
-    assert row["A - B [95%]"].startswith("Pendulum-v1 250 [") and row["core-h left"] == "0.0"
+    assert (row["scores in"], row["state"], row["p"], row["direction"]) == ("3 v 3 of 3", "decided", "0.05", "A above B")
+    # three seeds a side: the difference without an interval (fewer than INTERVAL_SEEDS), and each task's P
+    assert row["A - B [95%], P(A > B) per task"] == "Pendulum-v1 250, P 1.00" and row["core-h left"] == "0.0"
+    assert row["mean P(A > B) [95%]"].startswith("1.00 [") and row["shares"] == ""
     assert main(["runs", "hypotheses", "--plan", str(path), "--results", str(results)]) == 0
     out = capsys.readouterr().out
-    assert "| sac-above-td3 | 4 | 2026-12-23 | 3 v 3 of 3 | decided | 0.05 |" in out
-    assert "sac-above-td3: SAC ends above TD3 (A = SAC; B = TD3; return at 1,000 steps" in out
+    assert "| sac-above-td3 | 4 | 2026-12-23 | A above B | 3 v 3 of 3 | decided | 0.05 |" in out
+    assert "0.8 core-hours spent, about 0.0 left" in out
+    assert "sac-above-td3: SAC ends above TD3. A = SAC (read at 1,000 steps); B = TD3 (read at 1,000 steps)" in out

@@ -80,11 +80,14 @@ def test_the_findings_page_lists_every_declared_comparison_with_its_state_and_ch
 
     plan = load_plan()
     page = quick_site / "findings.html"
-    text = " ".join(_text(page).split())
+    text = " ".join(_text(page).split()).translate(str.maketrans({"\u2019": "'", "\u201c": '"', "\u201d": '"'}))
     for name in plan.hypotheses:
         reading = read_hypothesis(plan, name)
         state = "pending" if not reading.complete else "decided" if reading.decided else "not decided"
-        assert f"{name} " in text and f"{reading.seeds_in[0]} v {reading.seeds_in[1]} of {reading.seeds_declared} {state}" in text, name
+        scores = f"{reading.seeds_in[0]} v {reading.seeds_in[1]} of {reading.seeds_declared} {state}"
+        assert f"{name} " in text and scores in text, name
+        if plan.hypotheses[name].note:  # what was declared with it, pooled runs committed before it included
+            assert " ".join(plan.hypotheses[name].note.split())[:40] in text, name
     links = set(re.findall(r'href="([^"#]+)"', page.read_text()))
     assert {f"chapters/{c.stem}.html" for c in book.chapter_sources()
             if int(c.stem[:2]) in {h.chapter for h in plan.hypotheses.values()}} <= links

@@ -1887,14 +1887,19 @@ def _cli_status(args) -> int:
 
 
 def _cli_hypotheses(args) -> int:
-    from softac.lab.stats import hypotheses_rows, markdown_table
+    from softac.lab.stats import arm_description, hypotheses_core_hours, hypotheses_rows, markdown_table
 
     plan = _cli_plan(args)
     print(markdown_table(hypotheses_rows(plan)))
-    print("\nA and B as each declaration names them (its claim, in the declared direction):")
+    spent, left = hypotheses_core_hours(plan)
+    print(f"\nall of them, each run and experiment counted once: {spent:.1f} core-hours spent, "
+          + ("left unknown" if left is None else f"about {left:.1f} left") + " (the rows overlap where 'shares' says)")
+    print("\nThe claims, each as declared (no correction for testing several):")
     for name, h in plan.hypotheses.items():
-        print(f"  {name}: {h.claim} (A = {h.a.label}; B = {h.b.label}; {h.measure} at {h.step:,} steps, "
-              f"{h.test}, alpha {h.alpha})")
+        print(f"  {name}: {h.claim}. A = {arm_description(h, h.a)}; B = {arm_description(h, h.b)}; {h.measure}, "
+              f"{h.test} test, one-sided ({'A above B' if h.alternative == 'greater' else 'A below B'}), alpha "
+              f"{h.alpha}, {h.seeds_per_arm} seeds a side on each of {len(h.tasks)} task(s)"
+              + (f"\n    note: {' '.join(h.note.split())}" if h.note else ""))
     return 0
 
 

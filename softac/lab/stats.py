@@ -496,34 +496,68 @@ def iqm_difference_interval(a: SeedStatistics, b: SeedStatistics, confidence: fl
 
 # ---------------------------------------------------------------------------------------------- every declared test
 def hypotheses_rows(plan) -> list[dict]:
-    """One row per declared comparison of the plan (``softac runs hypotheses``): its chapter and declaration date, the
-    seeds in, its state (pending, decided, not decided), the declared test's p, the IQM difference A - B on each task
-    with its 95% interval, the probability that A's run is the higher, and the core-hours its arms' committed runs
-    took (as their metadata records them; a kept_share test's sweep not included) and still need (priced as
-    ``softac runs status`` prices them, from the committed metadata; '~' where some of it is a guess)."""
+    """One row per declared comparison of the plan (``softac runs hypotheses``, the website's Findings page): its
+    chapter and declaration date, the direction, the scores in, its state (pending, decided, not decided at its
+    alpha), the declared test's p, each task's IQM difference A - B (with its 95% interval from INTERVAL_SEEDS
+    seeds a side; fewer give an interval that says little) and P(A > B) on that task, the mean P(A > B) over tasks
+    with its interval, and the core-hours its arms' committed runs took (their metadata's; a kept_share test's
+    sweep not included) and their experiments still need (priced as ``softac runs status`` prices them, from the
+    committed metadata; '~' where some of it is a guess). ``shares`` names the comparisons that read some of the
+    same runs: their core-hours overlap and must not be summed."""
     from softac.lab.results import experiment_state
     from softac.lab.runs import published_meta
 
+    keys_of = {name: {key for arm in (h.a, h.b) for by_seed in arm.runs.values() for key in by_seed.values()}
+               for name, h in plan.hypotheses.items()}
+    experiments_of = {name: set(h.a.experiments + h.b.experiments) for name, h in plan.hypotheses.items()}
     rows = []
     for name, h in plan.hypotheses.items():
         reading = read_hypothesis(plan, name)
         c = reading.comparison
-        keys = {key for arm in (h.a, h.b) for by_seed in arm.runs.values() for key in by_seed.values()}
         spent = sum((published_meta(plan.runs[key], plan.results_root) or {}).get("core_hours") or 0.0
-                    for key in keys)
-        states = [experiment_state(plan, e) for e in dict.fromkeys(h.a.experiments + h.b.experiments)]
+                    for key in keys_of[name])
+        states = [experiment_state(plan, e) for e in sorted(experiments_of[name])]
         left = None if any(s.core_hours_left is None for s in states) else sum(s.core_hours_left for s in states)
         guess = "~" if any(s.guessed for s in states) and left else ""
         a_in, b_in = reading.seeds_in
-        row = {"hypothesis": name, "chapter": h.chapter, "declared": h.declared,
-               "seeds in": f"{a_in} v {b_in} of {reading.seeds_declared}",
-               "state": "pending" if c is None else "decided" if reading.decided else "not decided",
-               "p": "" if c is None else f"{c.p:.3g}",
-               "A - B [95%]": "" if c is None else "; ".join(
-                   f"{task} {_number(c.difference[task])} [{_number(c.difference_interval[task][0])}, "
-                   f"{_number(c.difference_interval[task][1])}]" for task in h.tasks),
-               "P(A > B)": "" if c is None else f"{c.probability:.2f}",
-               "core-h spent": f"{spent:.1f}",
-               "core-h left": "?" if left is None else f"{guess}{left:.1f}"}
-        rows.append(row)
+        cells = []
+        for task in h.tasks if c is not None else ():
+            a, b = (list(side.values()) for side in reading.scores[task])
+            cell = f"{task} {_number(c.difference[task])}"
+            if min(len(a), len(b)) >= INTERVAL_SEEDS:
+                low, high = c.difference_interval[task]
+                cell += f" [{_number(low)}, {_number(high)}]"
+            cells.append(f"{cell}, P {probability_of_improvement(a, b):.2f}")
+        low_p, high_p = c.probability_interval if c is not None else (None, None)
+        rows.append({
+            "hypothesis": name, "chapter": h.chapter, "declared": h.declared,
+            "direction": "A above B" if h.alternative == "greater" else "A below B",
+            "scores in": f"{a_in} v {b_in} of {reading.seeds_declared}",
+            "state": "pending" if c is None else "decided" if reading.decided else "not decided",
+            "p": "" if c is None else f"{c.p:.3g}",
+            "A - B [95%], P(A > B) per task": "; ".join(cells),
+            "mean P(A > B) [95%]": "" if c is None else f"{c.probability:.2f} [{low_p:.2f}, {high_p:.2f}]",
+            "core-h spent": f"{spent:.1f}",
+            "core-h left": "?" if left is None else f"{guess}{left:.1f}",
+            "shares": ", ".join(other for other in plan.hypotheses if other != name
+                                and (keys_of[other] & keys_of[name] or experiments_of[other] & experiments_of[name]))})
     return rows
+
+
+def hypotheses_core_hours(plan) -> tuple[float, float | None]:
+    """The core-hours all declared comparisons' runs took and their experiments still need, each run and each
+    experiment counted once (the rows of ``hypotheses_rows`` overlap); None: some of it has no price yet."""
+    from softac.lab.results import experiment_state
+    from softac.lab.runs import published_meta
+
+    keys = {key for h in plan.hypotheses.values() for arm in (h.a, h.b) for by_seed in arm.runs.values()
+            for key in by_seed.values()}
+    spent = sum((published_meta(plan.runs[key], plan.results_root) or {}).get("core_hours") or 0.0 for key in keys)
+    experiments = sorted({e for h in plan.hypotheses.values() for e in h.a.experiments + h.b.experiments})
+    lefts = [experiment_state(plan, e).core_hours_left for e in experiments]
+    return spent, None if any(x is None for x in lefts) else sum(lefts)
+
+
+def arm_description(h, arm) -> str:
+    """An arm as the Findings page and ``softac runs hypotheses`` name it: its label and the step it is read at."""
+    return f"{arm.label} (read at {arm.step or h.step:,} steps)"
