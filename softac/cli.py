@@ -329,11 +329,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--target", default="exercises", help="folder holding chNN_*.py (default: exercises)")
     p.set_defaults(func=_grade)
 
+    from softac.lab.findings import (
+        add_cli as add_findings_cli,  # softac runs hypotheses: the declared comparisons
+    )
     from softac.lab.runs import (
         add_cli as add_runs_cli,  # the run queue: softac runs status | work
     )
 
-    add_runs_cli(sub)
+    add_findings_cli(add_runs_cli(sub))
     from softac.lab.site import (
         add_cli as add_book_cli,  # the book as a website: softac book build | check
     )

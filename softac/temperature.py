@@ -269,6 +269,9 @@ def solve_finite_horizon(mdp: FiniteMDP, horizon: int, target: float, mu0=None,
                                  dual_function(mdp, alphas, target, mu0), sweep)
 
 
+SLSQP_RUNS, AGREE = 6, 1e-10  # solve_occupancy_program: at most 6 SLSQP runs, until two successes agree to 1e-10
+
+
 def solve_occupancy_program(mdp: FiniteMDP, horizon: int, target: float, mu0=None):
     """The primal (eq. constrained) solved directly, as a convex program over occupancy measures.
 
@@ -308,14 +311,28 @@ def solve_occupancy_program(mdp: FiniteMDP, horizon: int, target: float, mu0=Non
         return jacobian.reshape(steps, -1)
 
     uniform = np.full((steps, S, A), 1.0 / A)
-    start = (state_distributions(mdp, uniform, mu0)[:, :, None] * uniform).ravel()
+    start = uniform_occupancy = (state_distributions(mdp, uniform, mu0)[:, :, None] * uniform).ravel()
     reward = np.broadcast_to(mdp.R, (steps, S, A)).ravel()
-    result = minimize(lambda x: -reward @ x, start, jac=lambda x: -reward, method="SLSQP", bounds=[(0.0, 1.0)] * start.size,
-                      constraints=[dict(type="eq", fun=lambda x: flow @ x - flow_rhs, jac=lambda x: flow),
-                                   dict(type="ineq", fun=entropy_gaps, jac=entropy_gaps_jacobian)],
-                      options=dict(ftol=1e-12, maxiter=2000))
-    if not result.success:
-        raise RuntimeError(f"SLSQP did not solve the occupancy program: {result.message}")
+    constraints = [dict(type="eq", fun=lambda x: flow @ x - flow_rhs, jac=lambda x: flow),
+                   dict(type="ineq", fun=entropy_gaps, jac=entropy_gaps_jacobian)]
+    # SLSQP can stall short of the optimum ("positive directional derivative for linesearch") or stop a little
+    # below it, and where depends on float rounding (the BLAS's thread count changed it). So it restarts from
+    # halfway between its last point and the uniform policy's occupancy (strictly feasible: the flow is linear and
+    # each entropy concave; off the boundary, with a fresh quasi-Newton matrix) until two runs that succeed agree.
+    best = None
+    for _ in range(SLSQP_RUNS):
+        result = minimize(lambda x: -reward @ x, start, jac=lambda x: -reward, method="SLSQP",
+                          bounds=[(0.0, 1.0)] * start.size, constraints=constraints,
+                          options=dict(ftol=1e-12, maxiter=2000))
+        if result.success:
+            agreed = best is not None and abs(result.fun - best.fun) <= AGREE
+            best = result if best is None or result.fun < best.fun else best
+            if agreed:
+                break
+        start = 0.5 * (result.x + uniform_occupancy)
+    if best is None:
+        raise RuntimeError(f"SLSQP did not solve the occupancy program in {SLSQP_RUNS} runs: {result.message}")
+    result = best
     return float(reward @ result.x), result.x.reshape(steps, S, A)
 
 

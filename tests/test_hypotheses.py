@@ -184,7 +184,7 @@ def _publish_full(results, key, step, value, **meta):
 
 def test_the_hypotheses_table_reads_each_declared_test_and_its_core_hours(tmp_path, capsys):
     from softac.cli import main
-    from softac.lab.stats import hypotheses_rows
+    from softac.lab.findings import hypotheses_rows
 
     path = plan_with(tmp_path, GOOD)
     results = tmp_path / "results"

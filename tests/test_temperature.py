@@ -174,6 +174,39 @@ def test_the_occupancy_measure_program_attains_g_at_the_exact_multipliers(S, A, 
     assert np.all(K.expected_entropies(d.sum(axis=2), pi) >= target - 1e-9)
 
 
+def test_the_occupancy_program_restarts_slsqp_where_it_stalls_until_two_runs_agree(monkeypatch):
+    """SLSQP's line search stalls on some float roundings (on one CPU, at one BLAS thread, the chapter's 6-state
+    case did and at two threads did not): the solver restarts halfway between the stalled point and the uniform
+    policy's occupancy, and returns once two successful runs agree."""
+    import scipy.optimize
+
+    real, runs = scipy.optimize.minimize, []
+
+    def first_run_stalls(fun, x0, **kwargs):
+        result = real(fun, x0, **kwargs)
+        runs.append((np.array(x0), result.x.copy()))
+        if len(runs) == 1:
+            result.success, result.status, result.message = False, 8, "Positive directional derivative for linesearch"
+        return result
+
+    monkeypatch.setattr(scipy.optimize, "minimize", first_run_stalls)
+    mdp, mu0 = mdp_of(3, 2, 0), np.full(3, 1 / 3)
+    optimum, _ = K.solve_occupancy_program(mdp, 3, 0.35, mu0)
+    (uniform, stalled), (restart, _) = runs[0], runs[1]
+    np.testing.assert_allclose(restart, 0.5 * (stalled + uniform))
+    assert len(runs) >= 3  # the stalled run, then two successful runs that agree
+    assert optimum == pytest.approx(K.solve_finite_horizon(mdp, 3, 0.35, mu0).dual_value, abs=1e-9)
+
+    def always_stalls(fun, x0, **kwargs):
+        result = real(fun, x0, **kwargs)
+        result.success, result.message = False, "Positive directional derivative for linesearch"
+        return result
+
+    monkeypatch.setattr(scipy.optimize, "minimize", always_stalls)
+    with pytest.raises(RuntimeError, match=f"did not solve the occupancy program in {K.SLSQP_RUNS} runs"):
+        K.solve_occupancy_program(mdp, 3, 0.35, mu0)
+
+
 def test_the_occupancy_program_refuses_a_target_without_a_strictly_feasible_policy():
     with pytest.raises(ValueError, match="log"):
         K.solve_occupancy_program(mdp_of(3, 2, 0), 2, math.log(2))

@@ -1861,10 +1861,6 @@ def add_cli(subparsers):
     s.add_argument("--plan", default=None, help="the plan file (default book/runs.toml)")
     s.add_argument("--results", default=None, help="the results folder (default book/results)")
     s.set_defaults(func=_cli_status)
-    h = sub.add_parser("hypotheses", help="every declared comparison: seeds in, verdict, p, difference, core-hours")
-    h.add_argument("--plan", default=None, help="the plan file (default book/runs.toml)")
-    h.add_argument("--results", default=None, help="the results folder (default book/results)")
-    h.set_defaults(func=_cli_hypotheses)
     w = sub.add_parser("work", help="work through the unfinished runs; checkpoint and stop at the deadline")
     w.add_argument("--jobs", type=int, default=1, help="worker processes, one thread each (default 1)")
     w.add_argument("--hours", type=float, default=None, help="stop after this many hours")
@@ -1879,27 +1875,11 @@ def add_cli(subparsers):
     w.add_argument("--plan", default=None, help="the plan file (default book/runs.toml)")
     w.add_argument("--results", default=None, help="the results folder (default book/results)")
     w.set_defaults(func=_cli_work)
+    return sub  # the actions, for softac.lab.findings.add_cli's "hypotheses"
 
 
 def _cli_status(args) -> int:
     print(status_table(_cli_plan(args)))
-    return 0
-
-
-def _cli_hypotheses(args) -> int:
-    from softac.lab.stats import arm_description, hypotheses_core_hours, hypotheses_rows, markdown_table
-
-    plan = _cli_plan(args)
-    print(markdown_table(hypotheses_rows(plan)))
-    spent, left = hypotheses_core_hours(plan)
-    print(f"\nall of them, each run and experiment counted once: {spent:.1f} core-hours spent, "
-          + ("left unknown" if left is None else f"about {left:.1f} left") + " (the rows overlap where 'shares' says)")
-    print("\nThe claims, each as declared (no correction for testing several):")
-    for name, h in plan.hypotheses.items():
-        print(f"  {name}: {h.claim}. A = {arm_description(h, h.a)}; B = {arm_description(h, h.b)}; {h.measure}, "
-              f"{h.test} test, one-sided ({'A above B' if h.alternative == 'greater' else 'A below B'}), alpha "
-              f"{h.alpha}, {h.seeds_per_arm} seeds a side on each of {len(h.tasks)} task(s)"
-              + (f"\n    note: {' '.join(h.note.split())}" if h.note else ""))
     return 0
 
 

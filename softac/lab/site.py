@@ -38,6 +38,7 @@ BUILT = "built.json"
 FAILURES = "failures.json"
 # The README sections shown on the landing page, in this order, after its title and opening paragraphs.
 LANDING_SECTIONS = ("The chapters", "Exercises", "Quick start")
+FINDINGS = "findings"  # the page of the plan's declared comparisons (softac.lab.findings), if the book has a plan
 
 
 class BookError(Exception):
@@ -155,50 +156,6 @@ def landing_page(readme: str, chapters: list[Path], exercises: list[Path], findi
     return text + "\n".join(toc)
 
 
-FINDINGS = "findings"  # the page of the plan's declared comparisons (``findings_page``), if the book has a plan
-
-
-def findings_page(plan_path: Path, results_root: Path, chapters: list[Path]) -> str:
-    """Every comparison the run plan declared before its runs, as it stands on the committed results: the rows of
-    ``softac runs hypotheses`` (less its core-hours) with each chapter number linked to its page, then each claim
-    with its arms, test and note."""
-    from softac.lab.runs import load_plan
-    from softac.lab.stats import INTERVAL_SEEDS, arm_description, hypotheses_rows, markdown_table
-
-    plan = load_plan(plan_path, results_root)
-    pages = {int(c.stem[:2]): chapter_page(c) for c in chapters}
-    shown = ("direction", "scores in", "state", "p", "A - B [95%], P(A > B) per task", "mean P(A > B) [95%]")
-    rows = []
-    for row in hypotheses_rows(plan):
-        number = row["chapter"]
-        link = f"[{number}]({pages[number]}.py)" if number in pages else str(number)
-        rows.append({"comparison": f"`{row['hypothesis']}`", "chapter": link, **{k: row[k] for k in shown}})
-    levels = sorted({h.alpha for h in plan.hypotheses.values()})
-    level = f"{levels[0]:.0%}" if len(levels) == 1 else "its declared alpha"
-    claims = []
-    for name, h in plan.hypotheses.items():
-        claims.append(f"* `{name}` (chapter {h.chapter}, declared {h.declared}): {h.claim}. A is "
-                      f"{arm_description(h, h.a)}; B is {arm_description(h, h.b)}. Measure: "
-                      f"{h.measure.replace('_', ' ')}; {h.seeds_per_arm} seeds a side on each of {len(h.tasks)} "
-                      f"{'perturbations' if h.measure == 'kept_share' else 'robot(s)'}; one-sided, "
-                      f"{'A above B' if h.alternative == 'greater' else 'A below B'}, alpha {h.alpha}.")
-        if h.note:
-            claims.append(f"  *Declared with it:* {' '.join(h.note.split())}")
-    return "\n".join([
-        "# Findings: the comparisons fixed before their runs", "",
-        "Each comparison below was written into the run plan (`book/runs.toml`) before any of its new runs started:",
-        "the claim in one sentence, its two arms, the measure and the step, the direction, the test and the seeds.",
-        "Some arms also pool runs committed earlier; each such comparison says so in its note below. A comparison",
-        "reads *pending* until every declared run is committed. Then a one-sided rank test in the declared direction",
-        f"*decides* it (rejects \"no difference\" at {level}) or does not. Each test stands alone: there is no",
-        "correction for testing several. Chapter 5 explains the test, the interquartile mean (IQM) and its interval.",
-        "A - B is A's IQM minus B's on each robot (or perturbation), with its 95% bootstrap interval from",
-        f"{INTERVAL_SEEDS} seeds a side (fewer give an interval that says little, and none is shown). P(A > B) is the",
-        "chance that a random run of A ends above a random run of B on the same robot; the mean is over robots.",
-        "This page is built from the plan and the committed results, like `softac runs hypotheses`.", "",
-        markdown_table(rows), "", "## The claims", "", *claims, ""])
-
-
 def exercise_page(source: Path) -> str:
     """An exercise set's page: the functions to write, the command that grades them, and the file to fill in."""
     import ast
@@ -243,7 +200,10 @@ def stage(src: Path, mode: str) -> list[str]:
     plan_path = BOOK / "runs.toml"
     pages = {"index.md": landing_page(README.read_text(), chapters, exercises, findings=plan_path.exists())}
     if plan_path.exists():
-        pages[f"{FINDINGS}.md"] = findings_page(plan_path, BOOK / "results", chapters)
+        from softac.lab.findings import findings_page
+
+        pages[f"{FINDINGS}.md"] = findings_page(plan_path, BOOK / "results",
+                                                {int(c.stem[:2]): chapter_page(c) for c in chapters})
     digest = inputs_digest()
     pages.update({f"{chapter_page(c)}.py": staged_chapter(c.read_text(), mode, digest) for c in chapters})
     pages.update({f"exercises/{e.stem}.md": exercise_page(e) for e in exercises})
