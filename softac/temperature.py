@@ -278,7 +278,8 @@ def solve_occupancy_program(mdp: FiniteMDP, horizon: int, target: float, mu0=Non
     Variables d_t(s, a) = Pr(s_t = s, a_t = a) >= 0 for t = 0..horizon; maximise sum_t <d_t, r> subject to
     the linear flow constraints sum_a d_0(s, a) = mu0(s), sum_a d_{t+1}(s', a) = sum_{s,a} P(s'|s,a) d_t(s, a),
     and the concave constraints -sum_{s,a} d_t(s,a) log(d_t(s,a) / sum_b d_t(s,b)) >= H-bar. Solved with
-    scipy's SLSQP from the uniform policy's occupancy (strictly feasible when H-bar < log|A|). It uses no
+    scipy's SLSQP from the uniform policy's occupancy (strictly feasible when H-bar < log|A|), restarted where it
+    stalls until two runs agree (below). It uses no
     soft DP and no multipliers, so its optimum is an independent check of g(alpha*) (strong duality).
     Small problems only (a few hundred variables): on larger ones SLSQP can stop short, and then this raises.
     Returns (optimal return, d: (T+1, S, A)).
