@@ -9,6 +9,23 @@ from pathlib import Path
 
 
 
+def _run_keys(h) -> set[str]:
+    """The keys of every run a declared comparison reads, both arms."""
+    return {key for arm in (h.a, h.b) for by_seed in arm.runs.values() for key in by_seed.values()}
+
+
+def _core_hours(plan, keys, experiments) -> tuple[float, float | None, bool]:
+    """What the runs ``keys`` took (their committed metadata's core-hours) and what ``experiments`` still need (None:
+    some of it has no price yet), and whether some of that price is a guess."""
+    from softac.lab.results import experiment_state
+    from softac.lab.runs import published_meta
+
+    spent = sum((published_meta(plan.runs[key], plan.results_root) or {}).get("core_hours") or 0.0 for key in keys)
+    states = [experiment_state(plan, e) for e in sorted(experiments)]
+    left = None if any(s.core_hours_left is None for s in states) else sum(s.core_hours_left for s in states)
+    return spent, left, any(s.guessed for s in states)
+
+
 def hypotheses_rows(plan) -> list[dict]:
     """One row per declared comparison of the plan (``softac runs hypotheses``, the website's Findings page): its
     chapter and declaration date, the direction, the scores in, its state (pending, decided, not decided at its
@@ -18,22 +35,16 @@ def hypotheses_rows(plan) -> list[dict]:
     sweep not included) and their experiments still need (priced as ``softac runs status`` prices them, from the
     committed metadata; '~' where some of it is a guess). ``shares`` names the comparisons that read some of the
     same runs: their core-hours overlap and must not be summed."""
-    from softac.lab.results import experiment_state
-    from softac.lab.runs import published_meta
     from softac.lab.stats import INTERVAL_SEEDS, _number, probability_of_improvement, read_hypothesis
 
-    keys_of = {name: {key for arm in (h.a, h.b) for by_seed in arm.runs.values() for key in by_seed.values()}
-               for name, h in plan.hypotheses.items()}
+    keys_of = {name: _run_keys(h) for name, h in plan.hypotheses.items()}
     experiments_of = {name: set(h.a.experiments + h.b.experiments) for name, h in plan.hypotheses.items()}
     rows = []
     for name, h in plan.hypotheses.items():
         reading = read_hypothesis(plan, name)
         c = reading.comparison
-        spent = sum((published_meta(plan.runs[key], plan.results_root) or {}).get("core_hours") or 0.0
-                    for key in keys_of[name])
-        states = [experiment_state(plan, e) for e in sorted(experiments_of[name])]
-        left = None if any(s.core_hours_left is None for s in states) else sum(s.core_hours_left for s in states)
-        guess = "~" if any(s.guessed for s in states) and left else ""
+        spent, left, guessed = _core_hours(plan, keys_of[name], experiments_of[name])
+        guess = "~" if guessed and left else ""
         a_in, b_in = reading.seeds_in
         cells = []
         for task in h.tasks if c is not None else ():
@@ -62,15 +73,10 @@ def hypotheses_rows(plan) -> list[dict]:
 def hypotheses_core_hours(plan) -> tuple[float, float | None]:
     """The core-hours all declared comparisons' runs took and their experiments still need, each run and each
     experiment counted once (the rows of ``hypotheses_rows`` overlap); None: some of it has no price yet."""
-    from softac.lab.results import experiment_state
-    from softac.lab.runs import published_meta
-
-    keys = {key for h in plan.hypotheses.values() for arm in (h.a, h.b) for by_seed in arm.runs.values()
-            for key in by_seed.values()}
-    spent = sum((published_meta(plan.runs[key], plan.results_root) or {}).get("core_hours") or 0.0 for key in keys)
-    experiments = sorted({e for h in plan.hypotheses.values() for e in h.a.experiments + h.b.experiments})
-    lefts = [experiment_state(plan, e).core_hours_left for e in experiments]
-    return spent, None if any(x is None for x in lefts) else sum(lefts)
+    keys = set().union(*(_run_keys(h) for h in plan.hypotheses.values()))
+    experiments = {e for h in plan.hypotheses.values() for e in h.a.experiments + h.b.experiments}
+    spent, left, _ = _core_hours(plan, keys, experiments)
+    return spent, left
 
 
 def arm_description(h, arm) -> str:
