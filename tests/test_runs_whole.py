@@ -42,20 +42,20 @@ def test_a_run_the_deadline_would_cut_is_not_started_and_a_resumed_one_counts_on
     run = plan.runs["long/Pendulum-v1_seed0"]
     measured(plan.results_root, "long", 9, 50.0)  # 100k steps at 50 steps/s: 2,000 s, 2,300 with the margin
     check = runs._check_time_to_finish
-    check(run, 100_000, runs.Stop(time.time() + 2_400, whole_runs=True), plan.results_root)  # fits
+    check(run, 100_000, runs.Stop(time.time() + 2_400), plan.results_root)  # fits
     with pytest.raises(runs.RunSkipped, match=r"--whole-runs, and the 100,000 steps at the measured 50 steps/s "
                                               r"take about 0.56 h"):
-        check(run, 100_000, runs.Stop(time.time() + 2_200, whole_runs=True), plan.results_root)  # the margin cuts it
-    check(run, 100_000, runs.Stop(time.time() + 1_000, whole_runs=True), plan.results_root, steps_done=60_000)
-    check(run, 100_000, runs.Stop(None, whole_runs=True), plan.results_root)  # no deadline: anything may start
+        check(run, 100_000, runs.Stop(time.time() + 2_200), plan.results_root)  # the margin cuts it
+    check(run, 100_000, runs.Stop(time.time() + 1_000), plan.results_root, steps_done=60_000)
+    check(run, 100_000, runs.Stop(None), plan.results_root)  # no deadline: anything may start
     # a pack of three, priced from a run alone at equal throughput per process: 50 / 3 steps/s each
     with pytest.raises(runs.RunSkipped, match=r"a pack of 3: the 100,000 steps at the measured 17 steps/s"):
-        check(run, 100_000, runs.Stop(time.time() + 4_000, whole_runs=True), plan.results_root, packed=3)
+        check(run, 100_000, runs.Stop(time.time() + 4_000), plan.results_root, packed=3)
     # once a pack of three is measured, its own rate prices a pack of three, and converts for a run alone
     measured(plan.results_root, "long", 8, 30.0, packed=3)
-    check(run, 100_000, runs.Stop(time.time() + 4_000, whole_runs=True), plan.results_root, packed=3)
+    check(run, 100_000, runs.Stop(time.time() + 4_000), plan.results_root, packed=3)
     with pytest.raises(runs.RunSkipped, match=r"the 100,000 steps at the measured 50 steps/s"):  # alone: the alone run
-        check(run, 100_000, runs.Stop(time.time() + 2_200, whole_runs=True), plan.results_root)
+        check(run, 100_000, runs.Stop(time.time() + 2_200), plan.results_root)
 
 
 def test_the_worker_skips_what_would_be_cut_and_takes_the_next_run_that_fits(tmp_path, capsys):

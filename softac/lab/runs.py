@@ -940,9 +940,8 @@ class Stop:
     episodes, and between loading a run's checkpoint, building its trainer and restoring it (``work_on``), so that a
     worker stops within about one episode or one of those steps, not after a whole evaluation or a run's set-up."""
 
-    def __init__(self, deadline: float | None = None, whole_runs: bool = False):
+    def __init__(self, deadline: float | None = None):
         self.deadline, self.signalled = deadline, False
-        self.whole_runs = whole_runs  # start only runs that the deadline leaves time to finish (the worker checks)
 
     def __call__(self) -> bool:
         """The loop's check, once after each environment step."""
@@ -1635,7 +1634,7 @@ def worker(plan_path: str, job: int, deadline: float | None, only: str | None, r
     import torch
 
     torch.set_num_threads(1)
-    stop = Stop(deadline, whole_runs)
+    stop = Stop(deadline)
 
     def on_signal(signum, frame):
         stop.signalled = True
