@@ -492,4 +492,3 @@ def iqm_difference_interval(a: SeedStatistics, b: SeedStatistics, confidence: fl
              for side in (a, b)]
     low, high = np.percentile(draws[0] - draws[1], [50 * (1 - confidence), 50 * (1 + confidence)])
     return float(low), float(high)
-
