@@ -582,16 +582,17 @@ print(f"claw-state-above-pixels: {reading.seeds_in[0]} and {reading.seeds_in[1]}
       "in" + (f"; p = {reading.comparison.p:.3f}, decided: {reading.decided}" if reading.complete else ""))
 assert reading.hypothesis.seeds_per_arm == 3 and reading.hypothesis.alternative == "greater"
 assert reading.hypothesis.alpha == 0.05 and reading.hypothesis.step == 100_000
+assert reading.hypothesis.measure == "success_rate"  # Table 11.3's column, which the prose below tests
 
 # %% [markdown]
 # **Table 11.3.** Our two learners at equal robot time, beside the sources' real-robot hours and published pixel
 # results on the DeepMind Control Suite (DrQ-v2's repository curves, in frames, two a decision; CURL's Table 1,
 # Laskin et al. 2020, in environment steps). Ours fill in as the queue publishes them.
 #
-# We declared one comparison before any run: state ends above pixels in evaluation return at 5.6 hours, three seeds
-# a side, one-sided at 5%. Chapter 5's box ("What n seeds can tell you") calls it decided when $p \le 0.05$. Three a
-# side get there only by complete separation, every state run above every pixel run: $p = 1/20$. The success rates
-# are descriptive.
+# We declared one comparison before any run: state ends above pixels in success rate at 5.6 hours, three seeds a
+# side, one-sided at 5%. Chapter 5's box ("What n seeds can tell you") calls it decided when $p \le 0.05$. Three a
+# side get there only by complete separation, every state run above every pixel run: $p = 1/20$. A tie counts half,
+# so a state run and a pixel run both at 100% cannot separate. The returns are descriptive.
 #
 # ## What we learned
 #
@@ -670,9 +671,10 @@ assert reading.hypothesis.alpha == 0.05 and reading.hypothesis.step == 100_000
 # initial alpha, random actions, update count and the discount's horizon; it was replaced before any ch11 run
 # trained. Evaluation: 20 deterministic episodes
 # every 5k actions for both claw arms; 10 episodes every 2k actions for the pendulum. The hypothesis
-# `claw-state-above-pixels` was declared before any ch11 run: one-sided, return at 100k actions, seeds 0-2 a side,
-# alpha 0.05. Its measure is the return, the plan's measure; the success rate would need a measure the plan does not
-# yet have. A pixel run's checkpoint holds its frame buffer: a full 100k-transition buffer is 115k frames, 0.79 GB
+# `claw-state-above-pixels` was declared before any ch11 run: one-sided, success rate at 100k actions (20
+# episodes), seeds 0-2 a side, alpha 0.05. It was first declared on the return, since the plan had no success-rate
+# measure; it moved to the success rate, the project lead's choice, when the plan gained one, still before any ch11
+# run. A pixel run's checkpoint holds its frame buffer: a full 100k-transition buffer is 115k frames, 0.79 GB
 # (23 frames an episode, measured above). Saving a 0.74 GB buffer took 7.7 s here, about 1% of the ~10 CPU minutes
 # of training between two checkpoints; the process holds a 1.04 GB frame ring (`PixelReplayBuffer`'s 150,006 frame
 # slots). At the time of writing none of these runs had finished; Figure 11.4 and Table 11.3 fill in as the queue

@@ -208,3 +208,24 @@ def test_the_hypotheses_table_reads_each_declared_test_and_its_core_hours(tmp_pa
     assert "| sac-above-td3 | 4 | 2026-12-23 | A above B | 3 v 3 of 3 | decided | 0.05 |" in out
     assert "0.8 core-hours spent, about 0.0 left" in out
     assert "sac-above-td3: SAC ends above TD3. A = SAC (read at 1,000 steps); B = TD3 (read at 1,000 steps)" in out
+
+
+def test_a_success_rate_comparison_reads_the_success_column_and_names_a_missing_one(tmp_path):
+    from softac.lab.stats import MEASURE_COLUMNS, read_hypothesis
+
+    assert set(MEASURE_COLUMNS) | {"kept_share"} == set(runs.MEASURES)  # every plan measure has its column
+    path = plan_with(tmp_path, GOOD.replace('step = 1000', 'step = 1000\n    measure = "success_rate"'))
+    results = tmp_path / "results"
+    plan = runs.load_plan(path, results_root=results)
+    for seed, key in {0: "one/Pendulum-v1_seed0", 1: "one/Pendulum-v1_seed1", 2: "two/Pendulum-v1_seed2"}.items():
+        (results / key).parent.mkdir(parents=True, exist_ok=True)  # SAC: the lower return, the higher success rate
+        (results / f"{key}.csv").write_text(f"step,return_mean,success_rate\n1000,-500,{80 + seed}\n")
+    for seed in range(3):
+        (results / "three").mkdir(parents=True, exist_ok=True)
+        (results / f"three/Pendulum-v1_seed{seed}.csv").write_text(f"step,return_mean,success_rate\n1000,50,{seed}\n")
+    reading = read_hypothesis(plan, "sac-above-td3")
+    assert sorted(reading.scores["Pendulum-v1"][0].values()) == [80.0, 81.0, 82.0]
+    assert reading.comparison.probability == 1.0 and reading.decided  # on return it would be 0.0
+    (results / "three/Pendulum-v1_seed0.csv").write_text("step,return_mean\n1000,50\n")  # an env with no success
+    with pytest.raises(ValueError, match="no success_rate column"):
+        read_hypothesis(plan, "sac-above-td3")

@@ -143,6 +143,8 @@ HYPOTHESIS_KEYS = {"name", "chapter", "declared", "claim", "envs", "step", "meas
 # envs: the arm's own variant of each robot, in order; step: the arm's own step (a continuation counts its source's)
 ARM_KEYS = {"label", "experiments", "seeds", "envs", "step"}
 MEASURES = {"return": "the deterministic evaluation return (return_mean) at the declared step",
+            "success_rate": "the percentage of the deterministic evaluation episodes at the declared step that ended "
+                            "in success (success_rate: the env's info[\"success\"] at an episode's end)",
             "kept_share": "each exported actor's mean return at the largest size of each of the declared "
                           "perturbations, as a share of its own nominal return, from the committed sweep (``sweep``, "
                           "a CSV under book/results written by benchmarks/robustness.py); the tasks are the "

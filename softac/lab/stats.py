@@ -219,14 +219,21 @@ class Reading:
         return self.complete and self.comparison.p <= self.hypothesis.alpha
 
 
-def _value_at(path, step: int) -> float | None:
+MEASURE_COLUMNS = {"return": "return_mean", "success_rate": "success_rate"}  # a plan measure: its evaluation column
+
+
+def _value_at(path, step: int, measure: str = "return") -> float | None:
     import csv
 
     if not path.exists():
         return None
+    column = MEASURE_COLUMNS[measure]
     for row in csv.DictReader(path.open()):
         if int(float(row["step"])) == step:
-            return float(row["return_mean"])
+            if not row.get(column):
+                raise ValueError(f"{path}: the evaluation at step {step:,} has no {column} column (an env that "
+                                 "reports no info['success'] has no success rate)")
+            return float(row[column])
     return None
 
 
@@ -270,7 +277,7 @@ def read_hypothesis(plan, name: str, seed: int = 0) -> Reading:
             for arm in (h.a, h.b):
                 values = {}
                 for s, key in arm.runs[task].items():
-                    value = _value_at(plan.results_root / f"{key}.csv", arm.step or h.step)
+                    value = _value_at(plan.results_root / f"{key}.csv", arm.step or h.step, h.measure)
                     if value is not None:
                         values[s] = value
                 sides.append(values)
