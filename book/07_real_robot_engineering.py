@@ -84,7 +84,7 @@ from softac.lab.results import experiment_state, exported_actors, statistics_at
 from softac.lab.runs import load_plan
 from softac.lab.show import source
 from softac.lab.stats import markdown_table, rank_test_p, read_hypothesis, seed_statistics, separation_everywhere
-from softac.plotting import plot_learning_curves
+from softac.plotting import legend_or_pending, plot_learning_curves
 from softac.robot import deploy, metrics, noise, perturb, relabel, wrappers
 from softac.robot.async_sampling import AsyncSACConfig, AsyncTrainer, SimulatedControlPeriod, allowed_updates
 from softac.sac import SAC, SACConfig
@@ -1238,10 +1238,23 @@ else:
 # %%
 history_reading = read_hypothesis(plan, "history-above-plain")
 display(verdict_table([history_reading]))
+if history_reading.complete and Path(plan.results_root).resolve() == ROOT_RESULTS:  # the figures the text quotes
+    history_c = history_reading.comparison
+    history_arms = [sorted(side.values()) for side in history_reading.scores["Hopper-v5"]]
+    assert history_reading.decided and f"{history_c.p:.2g}" == "0.0014"
+    assert [round(float(np.median(side))) for side in history_arms] == [1857, 876]
+    assert round(history_c.difference["Hopper-v5"]) == 1158 and round(100 * history_c.probability) == 88
+    assert [round(x) for x in history_c.difference_interval["Hopper-v5"]] == [378, 2019]
 
 # %% [markdown]
 # **Table 7.9.** The declared comparison `history-above-plain` (`book/runs.toml`), read on the committed results:
 # the runs in so far, and the verdict once every declared run is in.
+#
+# **Decided: the history helps Hopper even without a delay.** On ten fresh seeds a side, the 4-step history's median
+# return at 100k is 1,857 against the plain observation's 876. The one-sided test declared before these runs gives
+# $p = 0.0014$. The interquartile means differ by 1,158 (95% interval 378 to 2,019), and a history run ends above a
+# plain one in 88% of the pairs. Hopper's own observation already holds its state, so the history does not restore
+# anything missing. What carries the gain, the past observations or the past actions, is not tested here.
 
 # %% [markdown]
 # ## 5. Reusing collected data after the reward changes
@@ -1350,7 +1363,7 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # The first experiment asked Hopper, after 50k steps of running flat out, to run at 1 m/s for 30k new steps, in three
 # arms: relabel and continue, continue with the stale rewards, and start over. **No arm learned the new task, so reuse
 # had nothing to show.** Every run ended below 200, far below the roughly 1,000 that holding 1 m/s for a whole episode
-# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.12, Figure 7.11).
+# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.12, Figure 7.12).
 #
 # ### A design that can answer: Pendulum asked to hold 0.3 rad
 #
@@ -1394,6 +1407,32 @@ display(verdict_table(reuse_readings))
 # %% [markdown]
 # **Table 7.10.** The declared reuse comparisons on Pendulum at 0.3 rad, 10k new steps, ten fresh seeds an arm (a
 # continuation's step 20,000 is its 10,000th new step).
+
+# %%
+TILT = "softac/Pendulum-tilt0.3-v0"
+tilt_source_steps = plan.items_of("h-relabel-pendulum-source")[0].steps  # a continuation's new steps start here
+tilt_arms = {"relabel and continue": ("h-relabel-pendulum", tilt_source_steps),
+             "continue, stale rewards": ("h-relabel-pendulum-stale", tilt_source_steps),
+             "start over": ("h-relabel-pendulum-restart", 0)}  # label: (experiment, steps before the new task)
+fig, ax = plt.subplots(figsize=(7, 3.6))
+tilt_drawn = []
+for label, (name, offset) in tilt_arms.items():
+    run_ = plan.results(name).get(TILT)
+    if run_ is not None:
+        plot_learning_curves(ax, run_["steps"] - offset, run_["returns"], label=f"{label}, {len(run_['seeds'])} seeds")
+        tilt_drawn.append(label)
+ax.set(title="Pendulum asked to hold 0.3 rad: reusing the old data or starting over", xlabel="new environment steps",
+       ylabel="deterministic return (new reward)")
+ax.xaxis.set_major_formatter(THOUSANDS)
+legend_or_pending(ax, bool(tilt_drawn))
+plt.tight_layout()
+plt.show()
+print("plotted:", tilt_drawn or "nothing yet")
+
+# %% [markdown]
+# **Figure 7.10.** The three arms of Table 7.10 over their 10k new steps, evaluated under the new reward (mean, and
+# the band from the worst seed to the best). At 0 new steps a continuation is its source's policy, trained to hold the
+# pole upright.
 #
 # ## 6. Robustness without more learning
 #
@@ -1471,7 +1510,7 @@ else:
     print("no exported HalfCheetah-v5 actor of chapter 5 is committed: nothing to perturb")
 
 # %% [markdown]
-# **Figure 7.10.** Chapter 5's HalfCheetah actors (SAC, 300k steps) under perturbations they never met in training:
+# **Figure 7.11.** Chapter 5's HalfCheetah actors (SAC, 300k steps) under perturbations they never met in training:
 # each actor's return as a share of its own nominal return, against the perturbation's size.
 #
 # Pushes of 50 N cost these actors almost nothing. The largest push (400 N), and a floor with 1% of its friction,
@@ -1508,9 +1547,9 @@ display(kept_share_table(robustness_reading))
 # * **The deployed policy is a numpy forward pass** with no torch and no pickle, equal to the agent's action up to
 #   float32 rounding; on this book's computer about 18 times faster than SB3's `predict`, its p99 far inside 8 ms.
 # * **A one-step delay breaks the Markov property; a 4-step history holds the pending command.** With three runs a
-#   side, plain delayed SAC ended below undelayed SAC and the history runs above both. The delay cannot explain the
-#   last ordering. Whether the history helps without a delay is the
-#   declared ten-seed test `history-above-plain`, pending.
+#   side, plain delayed SAC ended below undelayed SAC and the history runs above both. **The history also helps with
+#   no delay at all**: on ten fresh seeds a side, Hopper's median return at 100k was 1,857 with it and 876 without,
+#   decided by the test declared before those runs (`history-above-plain`, one-sided $p = 0.0014$).
 # * **Relabelling gives stored transitions the new reward exactly; trained actors tolerate some of the unseen.**
 #   Chapter 5's HalfCheetah actors keep at least a third of their return under the largest push and friction cut, and
 #   earn about nothing at four times their mass. Whether reuse pays, and whether SAC is more robust than TD3, are
@@ -1520,24 +1559,24 @@ display(kept_share_table(robustness_reading))
 # The cell below checks that these bullets claim no decision that a declared comparison has not made.
 
 # %%
-STATED = {"history-above-plain": "pending", "relabel-above-restart": "pending", "relabel-above-stale": "pending",
+STATED = {"history-above-plain": "decided", "relabel-above-restart": "pending", "relabel-above-stale": "pending",
           "sac-keeps-more-under-perturbation": "pending"}  # what the bullets above say of each declared comparison
 assert set(STATED) == {name for name, h in plan.hypotheses.items() if h.chapter == 7}  # every one of this chapter's
 readings = {name: read_hypothesis(plan, name) for name in STATED}
+own_results = Path(plan.results_root).resolve() == ROOT_RESULTS
 for name, stated in STATED.items():
     reading = readings[name]
-    if stated == "decided":  # a bullet may call a comparison decided only once its declared test has decided it
-        assert reading.decided, name
-    elif stated == "not decided":
-        assert reading.complete and not reading.decided, name
-    else:
-        assert stated == "pending", name
-        if reading.complete:  # committing a finished run must not break the book: the next edit states the verdict
-            print(f"{name}: complete since the bullets were written ({'decided' if reading.decided else 'not decided'}"
-                  f", p = {reading.comparison.p:.3g}); the bullets still call it pending")
-        else:
-            print(f"{name}: pending, {reading.seeds_in[0]} and {reading.seeds_in[1]} of the {reading.seeds_declared} "
-                  f"declared scores a side in")
+    state = "pending" if not reading.complete else "decided" if reading.decided else "not decided"
+    seeds_in = f"{reading.seeds_in[0]} and {reading.seeds_in[1]} of the {reading.seeds_declared} declared scores a side in"
+    if state == stated:
+        print(f"{name}: {state}, as the bullets say, " + (f"p = {reading.comparison.p:.3g}" if reading.complete
+                                                          else seeds_in))
+    elif stated == "pending":  # committing a finished run must not break the book: the next edit states the verdict
+        print(f"{name}: complete since the bullets were written ({state}, p = {reading.comparison.p:.3g}); the "
+              "bullets still call it pending")
+    else:  # a bullet may call a comparison decided, or not, only once its declared test has said so
+        assert not own_results, f"{name} is {state}: the bullets call it {stated}"
+        print(f"note: {name} is {state} on these results ({seeds_in}); the bullets call it {stated}")
 
 # %% [markdown]
 # ## Exercises
@@ -1801,8 +1840,9 @@ print(f"a mean of three normal seeds outside three others' range, all from one d
 # delayed robot included. On "without a delay" only `ch07-history4` bears: 8 of 9 pairs, one-sided $p = 0.10$.
 #
 # **The declared test.** `history-above-plain` was declared after chapter 7's seeds 0-8 suggested it, so it is tested
-# on fresh seeds 10-19 only (`h-history4-hopper`, `h-plain-hopper-fresh`). Until all twenty runs are in, Table 7.9
-# says "pending".
+# on fresh seeds 10-19 only (`h-history4-hopper`, `h-plain-hopper-fresh`). All twenty runs are in: the history's
+# seeds end at 739 to 3,348, the plain ones at 276 to 1,156 (Table 7.9). Each is SAC by the fused update with
+# `SACConfig()`, one thread, evaluated on 10 deterministic episodes every 5k steps.
 
 # %%
 if follow_up_done:
@@ -1818,7 +1858,7 @@ if follow_up_done:
 #
 # **The first design's runs.** Hopper, after 50k steps of running flat out, was asked to run at 1 m/s for 30k new
 # steps in three arms: relabel and continue, continue with the stale rewards, and start over. No arm learned the new
-# task (Table 7.12, Figure 7.11).
+# task (Table 7.12, Figure 7.12).
 
 # %%
 reuse_names = ("ch07-relabel-source", "ch07-relabel", "ch07-relabel-stale", "ch07-relabel-restart")
@@ -1868,7 +1908,7 @@ plt.show()
 print("plotted:", drawn)
 
 # %% [markdown]
-# **Figure 7.11.** The three arms on Hopper at 1 m/s over 30k new steps. All stay far below the roughly 1,000 that
+# **Figure 7.12.** The three arms on Hopper at 1 m/s over 30k new steps. All stay far below the roughly 1,000 that
 # holding the speed would earn.
 #
 # **What holding 1 m/s earns.** Holding 1 m/s for a whole episode earns about 1,000: no speed penalty, and a healthy
@@ -2055,7 +2095,7 @@ else:
           f"comparison is not made")
 
 # %% [markdown]
-# **Figure 7.12.** The Ant sweep: SAC (chapter 5's actors, 100k steps) against TD3 (its authors' current settings,
+# **Figure 7.13.** The Ant sweep: SAC (chapter 5's actors, 100k steps) against TD3 (its authors' current settings,
 # 100k steps) under each perturbation, every size, ten episodes each.
 #
 # ### 6. Robustness: the declared HalfCheetah test
@@ -2133,7 +2173,8 @@ else:
 #   one fresh plain seed (1,628) alone ending above a history seed, and the IQMs (outside the rule) are 2,219 and 2,454
 #   against 805. Pooled after the fact, the six unseen history seeds beat the three unseen plain ones in 16 of 18 pairs
 #   (one-sided $p = 0.048$, never declared), a look that mixes the delayed robot in; on the undelayed robot alone, 8
-#   of 9 ($p = 0.10$). Whether past observations or past actions would carry it is not tested.
+#   of 9 ($p = 0.10$). The declared ten-seed test on fresh seeds 10-19 then decided that second question (Table 7.9,
+#   one-sided $p = 0.0014$). Whether past observations or past actions carry it is not tested.
 # * **Data reuse.** Relabelled rewards equal the new environment's, exactly, and the two continuations of each seed
 #   evaluated the same policy at 0 new steps. On Hopper asked to run at 1 m/s, at 5k and at 30k new steps the
 #   relabelled continuation's seeds overlap both the stale continuation's and those of starting over, so the claim

@@ -178,7 +178,8 @@ def test_the_chapter_compares_and_measures_what_has_been_committed(chapter, plan
     assert "| pink-trained, exploring: jitter | white-trained, exploring: jitter | 3 v 3 |" not in text  # no white actor
     assert "ch06-twin-q: no exported actor yet" in text and "ch07-lowpass: no exported actor yet" in text
     assert "| seed 0 | push | 200 |" in text and "| seed 0 | mass | 3 |" in text  # Experiment 8, chapter 5's HalfCheetah
-    assert "history-above-plain: pending, 0 and 0 of the 10 declared scores a side in" in text
+    assert ("note: history-above-plain is pending on these results (0 and 0 of the 10 declared scores a side in); the "
+            "bullets call it decided") in text  # made-up results: a note, not a failure
     assert "no sweep of both learners yet" in text  # the Ant sweep is not in this results folder
 
 
@@ -213,21 +214,33 @@ def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(chapt
         in text  # nor the reference (ch06-twin-q)
     assert "ch06-twin-q: not run yet" in text and " v 3 |" not in text  # nothing compared
     assert "the rule fixed before the follow-up's runs waits for" in text
-    for name in ("history-above-plain", "relabel-above-restart", "relabel-above-stale",
-                 "sac-keeps-more-under-perturbation"):
-        assert f"{name}: pending, 0 and 0 of the" in text
+    for name in ("relabel-above-restart", "relabel-above-stale", "sac-keeps-more-under-perturbation"):
+        assert f"{name}: pending, as the bullets say, 0 and 0 of the" in text
+    assert "note: history-above-plain is pending on these results (0 and 0 of the 10" in text
     assert "not the book's own results: the findings above are not checked" in text
 
 
-def test_a_declared_comparison_that_completes_after_the_text_prints_a_note_and_does_not_fail(chapter, plan):
+def test_a_declared_comparison_read_against_what_the_bullets_say_of_it(chapter, plan):
     for seed in range(10, 20):  # ten fresh seeds a side, every history run above every plain one
         publish(plan, "h-history4-hopper", seed, BUDGET, 2000.0 + 10 * seed)
         publish(plan, "h-plain-hopper-fresh", seed, BUDGET, 500.0 + 10 * seed)
-    text = chapter(_results_with_chapter5(plan))
-    assert "history-above-plain: complete since the bullets were written (decided, p = " in text
-    assert "the bullets still call it pending" in text
+    root = _results_with_chapter5(plan)
+    _kept_share_sweep(plan, [0.8, 0.85, 0.9], [0.4, 0.5, 0.6])  # a comparison the bullets call pending, complete
+    text = chapter(root)
+    assert "history-above-plain: decided, as the bullets say, p = " in text
+    assert ("sac-keeps-more-under-perturbation: complete since the bullets were written (decided, p = 0.05); the "
+            "bullets still call it pending") in text  # committing a finished run does not break the book
     row = row_of(text, "| SAC, 4-step history vs SAC, plain observation |")
     assert "| 10 v 10 |" in row and "decided: p = " in row  # the verdict table shows the declared test's outcome
+
+
+def test_a_declared_comparison_the_runs_contradict_prints_a_note_on_made_up_results(chapter, plan):
+    for seed in range(10, 20):  # the plain runs above the history: the bullets' "decided" is not what these say
+        publish(plan, "h-history4-hopper", seed, BUDGET, 500.0 + 10 * seed)
+        publish(plan, "h-plain-hopper-fresh", seed, BUDGET, 2000.0 + 10 * seed)
+    text = chapter(_results_with_chapter5(plan))
+    assert ("note: history-above-plain is not decided on these results (10 and 10 of the 10 declared scores a side "
+            "in); the bullets call it decided") in text
 
 
 def _publish_flat(plan, experiment: str, seed: int, first: int, last: int, value: float,
