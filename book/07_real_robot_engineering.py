@@ -53,6 +53,7 @@
 # | coping with the unseen | pushes, less friction, more mass | `softac.robot.perturb` | how much return trained actors keep |
 
 # %%
+import csv
 import json
 import math
 import os
@@ -1363,7 +1364,7 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # The first experiment asked Hopper, after 50k steps of running flat out, to run at 1 m/s for 30k new steps, in three
 # arms: relabel and continue, continue with the stale rewards, and start over. **No arm learned the new task, so reuse
 # had nothing to show.** Every run ended below 200, far below the roughly 1,000 that holding 1 m/s for a whole episode
-# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.12, Figure 7.12).
+# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.13, Figure 7.12).
 #
 # ### A design that can answer: Pendulum asked to hold 0.3 rad
 #
@@ -1428,11 +1429,68 @@ legend_or_pending(ax, bool(tilt_drawn))
 plt.tight_layout()
 plt.show()
 print("plotted:", tilt_drawn or "nothing yet")
+if len(tilt_drawn) == 3 and Path(plan.results_root).resolve() == ROOT_RESULTS:  # the figures the text below quotes
+    tilt_medians = {label: np.median(plan.results(name)[TILT]["returns"], axis=0) for label, (name, _) in
+                    tilt_arms.items()}  # per evaluation; a continuation's first is at 0 new steps
+    at_zero = tilt_medians["relabel and continue"][0]
+    assert round(at_zero) == -138 and abs(tilt_medians["start over"][-1] - at_zero) < 10  # "catches up"
+    assert np.abs(tilt_medians["relabel and continue"] - tilt_medians["continue, stale rewards"]).max() < 10
 
 # %% [markdown]
 # **Figure 7.10.** The three arms of Table 7.10 over their 10k new steps, evaluated under the new reward (mean, and
 # the band from the worst seed to the best). At 0 new steps a continuation is its source's policy, trained to hold the
 # pole upright.
+#
+# **Neither test decides** (Table 7.10). Figure 7.10 shows why. The continuations start where starting over ends:
+# the policy trained to hold the pole upright already earns a median of -138 under the new reward, and starting over
+# catches up within its 10k steps. The two continuations move together step by step, although relabelling changed the stored
+# rewards by about 0.95 a transition on average.
+#
+# So did any arm learn the new task? The return cannot tell: holding 0.3 rad instead of upright earns at most about
+# 18 more in a 200-step episode, less than the seeds' spread. The angle can. Table 7.11 shows where each arm's final
+# policy holds the pole.
+
+# %%
+angles_path = plan.results_root / "ch07_relabel_pendulum_angles.csv"
+changes_path = plan.results_root / "ch07_relabel_pendulum_reward_change.csv"
+hold_torque = 1.0 * 10.0 * 1.0 / 2 * math.sin(0.3)  # (m g l / 2) sin 0.3: gravity's torque at the target
+hold_gain = 200 * (0.3 ** 2 - tilt_reward.ctrl_cost_weight * hold_torque ** 2)  # per episode spent at the target
+print(f"holding 0.3 rad rather than upright: {0.3 ** 2 - tilt_reward.ctrl_cost_weight * hold_torque ** 2:.4f} more "
+      f"a step, {hold_gain:.1f} over a 200-step episode")
+assert round(hold_gain) == 18  # "at most about 18 more"
+if angles_path.exists() and changes_path.exists():
+    angle_rows = list(csv.DictReader(angles_path.open()))
+    settled = {}  # arm -> seed -> the settled angles of its episodes
+    for row in angle_rows:
+        settled.setdefault(row["arm"], {}).setdefault(int(row["seed"]), []).append(float(row["settled_angle"]))
+    table_rows = []
+    for arm, by_seed in settled.items():
+        per_seed = [float(np.median(v)) for v in by_seed.values()]
+        returns_ = [float(r["return"]) for r in angle_rows if r["arm"] == arm]
+        table_rows.append({"arm": arm, "seeds": len(by_seed), "settled angle (rad), median of seeds":
+                           f"{np.median(per_seed):+.3f} ({min(per_seed):+.3f} to {max(per_seed):+.3f})",
+                           "largest |angle| of any episode": f"{max(abs(a) for v in by_seed.values() for a in v):.3f}",
+                           "return (median of episodes)": f"{np.median(returns_):.0f}"})
+    display(Table(markdown_table(table_rows)))
+    change_rows = list(csv.DictReader(changes_path.open()))
+    reward_change = [float(r["mean_abs_change"]) for r in change_rows]
+    print(f"relabelling changed each source run's stored rewards by {min(reward_change):.2f} to "
+          f"{max(reward_change):.2f} on average (mean |r - r'| over its "
+          f"{int(change_rows[0]['transitions']):,} transitions)")
+    if Path(plan.results_root).resolve() == ROOT_RESULTS:  # the prose's claims, on the book's own measurement
+        assert all(abs(a) < 0.1 for by_seed in settled.values() for v in by_seed.values() for a in v)
+        assert 0.9 <= np.mean(reward_change) <= 1.0 and len(reward_change) == 10
+else:
+    print("the settled angles are not measured on these results (benchmarks/relabel_angles.py)")
+
+# %% [markdown]
+# **Table 7.11.** Where each arm's final policy holds the pole on `softac/Pendulum-tilt0.3-v0`: the mean angle from
+# upright over an episode's last 100 steps, from five start states a seed (`benchmarks/relabel_angles.py`).
+#
+# **No arm learned to hold 0.3 rad.** Every episode of every arm ends within 0.1 rad of upright, starting over
+# included. So the redesign's tests have their verdicts, not decided, but its question stays open: the new task was
+# learned by no arm, again. A next design must change the task enough that learning it shows in the measure, or
+# measure the angle itself, and be declared before its runs.
 #
 # ## 6. Robustness without more learning
 #
@@ -1531,7 +1589,7 @@ robustness_reading = read_hypothesis(plan, "sac-keeps-more-under-perturbation")
 display(kept_share_table(robustness_reading))
 
 # %% [markdown]
-# **Table 7.11.** The declared robustness comparison on HalfCheetah-v5 at 300k steps: each learner's actors' shares of
+# **Table 7.12.** The declared robustness comparison on HalfCheetah-v5 at 300k steps: each learner's actors' shares of
 # their own nominal return at each perturbation's largest size, three actors a side.
 #
 # ## What we learned
@@ -1551,16 +1609,17 @@ display(kept_share_table(robustness_reading))
 #   no delay at all**: on ten fresh seeds a side, Hopper's median return at 100k was 1,857 with it and 876 without,
 #   decided by the test declared before those runs (`history-above-plain`, one-sided $p = 0.0014$).
 # * **Relabelling gives stored transitions the new reward exactly; trained actors tolerate some of the unseen.**
-#   Chapter 5's HalfCheetah actors keep at least a third of their return under the largest push and friction cut, and
-#   earn about nothing at four times their mass. Whether reuse pays, and whether SAC is more robust than TD3, are
-#   open: the first designs could not answer, and `relabel-above-restart`, `relabel-above-stale` and
-#   `sac-keeps-more-under-perturbation` are declared and pending.
+#   Whether reuse pays is still open. On Pendulum asked to hold 0.3 rad, relabelling and continuing was not shown
+#   above starting over or above the stale rewards (`relabel-above-restart`, `relabel-above-stale`: not decided), and
+#   no arm learned to hold 0.3 rad. Chapter 5's HalfCheetah actors keep at least a third of their return under the
+#   largest push and friction cut, and about nothing at four times their mass. Whether SAC is more robust than TD3 is
+#   the declared test `sac-keeps-more-under-perturbation`, pending.
 #
 # The cell below checks that these bullets claim no decision that a declared comparison has not made.
 
 # %%
-STATED = {"history-above-plain": "decided", "relabel-above-restart": "pending", "relabel-above-stale": "pending",
-          "sac-keeps-more-under-perturbation": "pending"}  # what the bullets above say of each declared comparison
+STATED = {"history-above-plain": "decided", "relabel-above-restart": "not decided",
+          "relabel-above-stale": "not decided", "sac-keeps-more-under-perturbation": "pending"}  # what the bullets above say of each declared comparison
 assert set(STATED) == {name for name, h in plan.hypotheses.items() if h.chapter == 7}  # every one of this chapter's
 readings = {name: read_hypothesis(plan, name) for name in STATED}
 own_results = Path(plan.results_root).resolve() == ROOT_RESULTS
@@ -1858,7 +1917,7 @@ if follow_up_done:
 #
 # **The first design's runs.** Hopper, after 50k steps of running flat out, was asked to run at 1 m/s for 30k new
 # steps in three arms: relabel and continue, continue with the stale rewards, and start over. No arm learned the new
-# task (Table 7.12, Figure 7.12).
+# task (Table 7.13, Figure 7.12).
 
 # %%
 reuse_names = ("ch07-relabel-source", "ch07-relabel", "ch07-relabel-stale", "ch07-relabel-restart")
@@ -1884,7 +1943,7 @@ for at in (5_000, new_steps):
 display(pairs_table(reuse_table_arms, reuse_pairs))
 
 # %% [markdown]
-# **Table 7.12.** Hopper asked to run at 1 m/s: the relabelled continuation against the stale continuation and against
+# **Table 7.13.** Hopper asked to run at 1 m/s: the relabelled continuation against the stale continuation and against
 # starting over, at 5k and 30k new steps, evaluated under the new reward.
 
 # %%
@@ -1913,7 +1972,7 @@ print("plotted:", drawn)
 #
 # **What holding 1 m/s earns.** Holding 1 m/s for a whole episode earns about 1,000: no speed penalty, and a healthy
 # bonus of 1 on each of 1,000 steps, less a small control cost. A continuation's step count includes its source's 50k
-# (Table 7.12 counts new steps).
+# (Table 7.13 counts new steps).
 #
 # The run plan trains SAC on Hopper-v5 for 50k steps with a buffer that keeps `x_velocity` and `reward_survive`
 # (`ch07-relabel-source`, seeds 0-2). These are by today's code on `ch06-twin-q`'s seeds, whose evaluations they must
@@ -1932,7 +1991,10 @@ print("plotted:", drawn)
 # before the runs: relabel-and-continue ahead of starting over at 5k and at 30k new steps, and ahead of the stale
 # continuation, "ahead" meaning every seed above every seed of the other arm. `benchmarks/relabel.py` runs a short
 # version of the three arms outside the queue. The Pendulum redesign (`h-relabel-pendulum*`) follows the same pattern
-# at 10k steps, with ten fresh seeds an arm.
+# at 10k steps, with ten fresh seeds an arm; its 40 runs trained in one session, since a continuation needs its
+# source's checkpoint on the same machine. Table 7.11 comes from `benchmarks/relabel_angles.py`, run on those runs'
+# final checkpoints where they trained (a 2-core AMD EPYC); it also writes how much relabelling changed each source's
+# stored rewards (`book/results/ch07_relabel_pendulum_reward_change.csv`).
 
 # %%
 restart_config = SACConfig.from_dict(plan.experiments["ch07-relabel-restart"].get("config", {}))

@@ -214,9 +214,10 @@ def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(chapt
         in text  # nor the reference (ch06-twin-q)
     assert "ch06-twin-q: not run yet" in text and " v 3 |" not in text  # nothing compared
     assert "the rule fixed before the follow-up's runs waits for" in text
-    for name in ("relabel-above-restart", "relabel-above-stale", "sac-keeps-more-under-perturbation"):
-        assert f"{name}: pending, as the bullets say, 0 and 0 of the" in text
-    assert "note: history-above-plain is pending on these results (0 and 0 of the 10" in text
+    assert "sac-keeps-more-under-perturbation: pending, as the bullets say, 0 and 0 of the" in text
+    for name in ("history-above-plain", "relabel-above-restart", "relabel-above-stale"):  # the bullets give verdicts
+        assert f"note: {name} is pending on these results (0 and 0 of the 10" in text
+    assert "the settled angles are not measured on these results" in text
     assert "not the book's own results: the findings above are not checked" in text
 
 
