@@ -41,8 +41,9 @@ def final_checkpoint(item) -> Path:
     return path
 
 
-def held_angle(agent, episodes: int) -> list[tuple[float, float]]:
-    """(return, mean signed angle over the last SETTLED steps) per episode on the new task."""
+def held_angle(agent, episodes: int) -> list[tuple[float, float, float]]:
+    """(return, mean signed angle, largest |angle|) per episode on the new task, the angles over its last SETTLED
+    steps: a pole still swinging or spinning can average near 0, so the largest |angle| says whether it settled."""
     env = make_env(TILT)
     out = []
     for episode in range(episodes):
@@ -53,7 +54,7 @@ def held_angle(agent, episodes: int) -> list[tuple[float, float]]:
             total += float(reward)
             angles.append(math.atan2(float(obs[1]), float(obs[0])))  # obs = (cos theta, sin theta, theta dot)
             done = terminated or truncated
-        out.append((total, float(np.mean(angles[-SETTLED:]))))
+        out.append((total, float(np.mean(angles[-SETTLED:])), float(np.max(np.abs(angles[-SETTLED:])))))
     return out
 
 
@@ -78,9 +79,10 @@ def main(argv=None):
         for item in plan.items_of(name):
             state = load_verified(final_checkpoint(item))["trainer"]
             agent = trainer_from_checkpoint(state, env_id, seed=item.run.seed).agent
-            for episode, (total, angle) in enumerate(held_angle(agent, args.episodes)):
+            for episode, (total, angle, largest) in enumerate(held_angle(agent, args.episodes)):
                 rows.append({"arm": arm, "experiment": name, "seed": item.run.seed, "episode": episode,
-                             "return": round(total, 3), "settled_angle": round(angle, 4)})
+                             "return": round(total, 3), "settled_angle": round(angle, 4),
+                             "settled_max_abs_angle": round(largest, 4)})
         angles = [r["settled_angle"] for r in rows if r["arm"] == arm]
         print(f"{arm}: settled angle median {np.median(angles):+.3f} rad ({min(angles):+.3f} to {max(angles):+.3f}), "
               f"return median {np.median([r['return'] for r in rows if r['arm'] == arm]):.0f}")

@@ -84,7 +84,8 @@ from softac.envs import make_env
 from softac.lab.results import experiment_state, exported_actors, statistics_at
 from softac.lab.runs import load_plan
 from softac.lab.show import source
-from softac.lab.stats import markdown_table, rank_test_p, read_hypothesis, seed_statistics, separation_everywhere
+from softac.lab.stats import (interquartile_mean, markdown_table, rank_test_p, read_hypothesis, seed_statistics,
+                              separation_everywhere)
 from softac.plotting import legend_or_pending, plot_learning_curves
 from softac.robot import deploy, metrics, noise, perturb, relabel, wrappers
 from softac.robot.async_sampling import AsyncSACConfig, AsyncTrainer, SimulatedControlPeriod, allowed_updates
@@ -1184,8 +1185,8 @@ print("plotted:", drawn)
 # **Figure 7.9.** Hopper learning curves with a one-step action delay, given the plain observation or the 4-step
 # history, and without the delay.
 #
-# Why would a history help a learner that lacks nothing? Chance, the past observations or the past actions might (the
-# three are weighed in the Reproducibility notes).
+# Why would a history help a learner that lacks nothing? Three things might explain it: chance, the past
+# observations, or the past actions (the Reproducibility notes weigh them).
 #
 # **A follow-up on fresh seeds did not repeat the ordering, but still leaned the history's way.** It asked two
 # questions, each against plain undelayed SAC:
@@ -1231,10 +1232,13 @@ else:
 # **Table 7.8.** The follow-up on fresh seeds, one-sided in the direction fixed before its runs (history above plain).
 # The rule's outcome is printed under the table.
 #
-# Q2 is the question that matters for any robot: does the history help with no delay at all? Its 8 of 9 pairs suggest
-# it might, but do not show it. So it is now declared for ten fresh seeds a side, decided by a one-sided test fixed in
-# advance: **`history-above-plain`**, the 4-step history against the plain observation on the undelayed Hopper at 100k
-# steps.
+# Q2 is the question that matters for any robot: does the history help with no delay at all? A gain there would apply
+# to every robot, delayed or not. Of the 3 x 3 ways to pair a history run with a plain run, 8 had the history higher
+# (one-sided $p = 0.10$; the smallest p three runs a side can give is 0.05). That suggests a gain but does not show
+# it. So we declared Q2 as its own comparison before new runs: **`history-above-plain`**, the 4-step history against
+# the plain observation on the undelayed Hopper at 100k steps, ten fresh seeds a side. A one-sided test fixed in
+# advance decides it (chapter 5's box: decided means it rejects "no difference" at 5%). Q1 was not tested again; it
+# stays where Table 7.8 left it.
 
 # %%
 history_reading = read_hypothesis(plan, "history-above-plain")
@@ -1246,16 +1250,20 @@ if history_reading.complete and Path(plan.results_root).resolve() == ROOT_RESULT
     assert [round(float(np.median(side))) for side in history_arms] == [1857, 876]
     assert round(history_c.difference["Hopper-v5"]) == 1158 and round(100 * history_c.probability) == 88
     assert [round(x) for x in history_c.difference_interval["Hopper-v5"]] == [378, 2019]
+    assert [round(interquartile_mean(side)) for side in history_arms] == [2016, 858]
+    assert [(round(side[0]), round(side[-1])) for side in history_arms] == [(739, 3348), (276, 1156)]  # the notes
 
 # %% [markdown]
 # **Table 7.9.** The declared comparison `history-above-plain` (`book/runs.toml`), read on the committed results:
 # the runs in so far, and the verdict once every declared run is in.
 #
-# **Decided: the history helps Hopper even without a delay.** On ten fresh seeds a side, the 4-step history's median
-# return at 100k is 1,857 against the plain observation's 876. The one-sided test declared before these runs gives
-# $p = 0.0014$. The interquartile means differ by 1,158 (95% interval 378 to 2,019), and a history run ends above a
-# plain one in 88% of the pairs. Hopper's own observation already holds its state, so the history does not restore
-# anything missing. What carries the gain, the past observations or the past actions, is not tested here.
+# **Decided: on Hopper at 100k steps, the history helps even without a delay.** On ten fresh seeds a side, the 4-step
+# history's median return is 1,857 against the plain observation's 876. The one-sided test declared before these runs
+# gives $p = 0.0014$: were the history no help, a split this lopsided would come about once in 700 tries. The
+# interquartile means, 2,016 and 858, differ by 1,158 (95% interval 378 to 2,019; the table's difference is of
+# these, not of the medians beside it). A history run ends above a plain one in 88% of the pairs. Hopper's own
+# observation is its state, up to the clip of its velocities at $\pm 10$. So what carries the gain (the past
+# observations, the past actions, or the wider input layer) is not tested here.
 
 # %% [markdown]
 # ## 5. Reusing collected data after the reward changes
@@ -1364,9 +1372,9 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # The first experiment asked Hopper, after 50k steps of running flat out, to run at 1 m/s for 30k new steps, in three
 # arms: relabel and continue, continue with the stale rewards, and start over. **No arm learned the new task, so reuse
 # had nothing to show.** Every run ended below 200, far below the roughly 1,000 that holding 1 m/s for a whole episode
-# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.13, Figure 7.12).
+# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.14, Figure 7.12).
 #
-# ### A design that can answer: Pendulum asked to hold 0.3 rad
+# ### A second design: Pendulum asked to hold 0.3 rad
 #
 # A fair test of reuse needs a new task that some arm can learn in the budget. The redesign trains SAC on Pendulum-v1
 # for 10k steps, then asks it to hold the pole 0.3 rad from upright (`softac/Pendulum-tilt0.3-v0`, a reward change
@@ -1377,13 +1385,21 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # with $\theta$ the pole's angle from upright, $\operatorname{wrap}$ bringing an angle into $[-\pi, \pi)$, and $a$ the
 # motor's torque. (Pendulum-v1's own reward is the same with 0 in place of 0.3.)
 #
-# Gravity's torque at 0.3 rad is about 1.48, within the motor's limit of 2, so the pose can be held. The three arms
-# then get 10k new steps each, on ten fresh seeds. Two comparisons are declared, each decided by a one-sided test fixed
-# in advance: **`relabel-above-restart`** (relabelling and continuing ends above starting over) and
-# **`relabel-above-stale`** (it ends above continuing with the stale rewards). Only the second tests the data, since
-# its arms differ in the stored rewards alone. The first tests the whole procedure: a continuation also keeps a
-# trained agent and 10,000 more updates. **A hand check:** Pendulum's reward
-# reads only the state and the action, and relabelled transitions get exactly the rewards the new task pays.
+# Gravity's torque at 0.3 rad is about 1.48 N m, within the motor's limit of 2, so the pose can be held. The three
+# arms then get 10k new steps each, on ten fresh seeds:
+#
+# * **relabel and continue**: the trained agent and its buffer, every stored reward recomputed by eq. (relabel).
+# * **continue with stale rewards**: the same agent and buffer, the stored rewards kept as the old task paid them.
+#   Only new transitions carry the new reward.
+# * **start over**: a fresh agent on the new task, random phase included.
+#
+# Two comparisons are declared (chapter 5's box: decided means the one-sided test fixed in advance rejects "no
+# difference" at 5%): **`relabel-above-restart`** (relabelling and continuing ends above starting over) and
+# **`relabel-above-stale`** (it ends above the stale continuation). Both read the return at the last step only, 10k new
+# steps. Only the second tests the data, since its arms differ in the stored rewards alone. The first tests the whole
+# procedure: a continuation also starts from an agent trained for 10k steps. **A hand check:** Pendulum's reward
+# reads only the state and the action, so, unlike Hopper's, the buffer needs no info values; relabelled transitions
+# get exactly the rewards the new task pays.
 
 # %%
 tilt_reward = relabel.reward_of("softac/Pendulum-tilt0.3-v0")
@@ -1429,68 +1445,147 @@ legend_or_pending(ax, bool(tilt_drawn))
 plt.tight_layout()
 plt.show()
 print("plotted:", tilt_drawn or "nothing yet")
-if len(tilt_drawn) == 3 and Path(plan.results_root).resolve() == ROOT_RESULTS:  # the figures the text below quotes
+own_results = Path(plan.results_root).resolve() == ROOT_RESULTS
+if len(tilt_drawn) == 3 and own_results:  # the figures the text below quotes
     tilt_medians = {label: np.median(plan.results(name)[TILT]["returns"], axis=0) for label, (name, _) in
-                    tilt_arms.items()}  # per evaluation; a continuation's first is at 0 new steps
-    at_zero = tilt_medians["relabel and continue"][0]
-    assert round(at_zero) == -138 and abs(tilt_medians["start over"][-1] - at_zero) < 10  # "catches up"
-    assert np.abs(tilt_medians["relabel and continue"] - tilt_medians["continue, stale rewards"]).max() < 10
+                    tilt_arms.items()}  # per evaluation; a continuation's first is at 0 new steps, a restart's at 1k
+    relabelled, stale_ = tilt_medians["relabel and continue"], tilt_medians["continue, stale rewards"]
+    at_zero = relabelled[0]
+    assert round(at_zero) == -138 and abs(tilt_medians["start over"][-1] - at_zero) < 3  # "ends where they began"
+    assert (tilt_medians["start over"][:7] < relabelled[1:8] - 500).all()  # "far ahead" at 1k to 7k new steps
+    assert np.abs(relabelled - stale_)[1:].max() < 5  # "overlap" (at 0 new steps they are one checkpoint)
 
 # %% [markdown]
 # **Figure 7.10.** The three arms of Table 7.10 over their 10k new steps, evaluated under the new reward (mean, and
 # the band from the worst seed to the best). At 0 new steps a continuation is its source's policy, trained to hold the
-# pole upright.
+# pole upright. The two continuations overlap: blue lies under orange. Their shared wiggles come from the start
+# states, which each evaluation step draws anew.
 #
-# **Neither test decides** (Table 7.10). Figure 7.10 shows why. The continuations start where starting over ends:
-# the policy trained to hold the pole upright already earns a median of -138 under the new reward, and starting over
-# catches up within its 10k steps. The two continuations move together step by step, although relabelling changed the stored
-# rewards by about 0.95 a transition on average.
+# **Neither test decides** (Table 7.10: $p = 0.16$ and $0.36$). Figure 7.10 suggests why. Starting over ends where
+# the continuations began. The policy trained to hold the pole upright already earns a median of -138 under the new
+# reward, and starting over reaches that only at its last evaluation. Before then both continuations are far ahead.
+# That head start comes from keeping the trained agent, not from relabelling: the stale continuation has it too. (This
+# reading of the curves was not declared.)
 #
-# So did any arm learn the new task? The return cannot tell: holding 0.3 rad instead of upright earns at most about
-# 18 more in a 200-step episode, less than the seeds' spread. The angle can. Table 7.11 shows where each arm's final
-# policy holds the pole.
+# Relabelling did change the stored rewards: by 0.95 a transition on average. Away from the wrap,
+# $r' - r = 0.6\,\theta - 0.09$, so most of that change falls in the swing-up, at large angles, where both rewards
+# ask for the same thing. Near upright, where the two tasks differ, the change is about 0.1 a step.
+#
+# So did any arm learn the new task? The return is a weak probe. Holding 0.3 rad instead of upright earns about 18
+# more in a 200-step episode that starts at the target, less after a swing-up. The angle is direct: Table 7.11 shows
+# where each arm's final policy holds the pole.
 
 # %%
 angles_path = plan.results_root / "ch07_relabel_pendulum_angles.csv"
 changes_path = plan.results_root / "ch07_relabel_pendulum_reward_change.csv"
-hold_torque = 1.0 * 10.0 * 1.0 / 2 * math.sin(0.3)  # (m g l / 2) sin 0.3: gravity's torque at the target
-hold_gain = 200 * (0.3 ** 2 - tilt_reward.ctrl_cost_weight * hold_torque ** 2)  # per episode spent at the target
-print(f"holding 0.3 rad rather than upright: {0.3 ** 2 - tilt_reward.ctrl_cost_weight * hold_torque ** 2:.4f} more "
-      f"a step, {hold_gain:.1f} over a 200-step episode")
-assert round(hold_gain) == 18  # "at most about 18 more"
+pendulum = make_env(TILT)
+physics, episode_steps = pendulum.unwrapped, pendulum.spec.max_episode_steps
+hold_torque = physics.m * physics.g * physics.l / 2 * math.sin(tilt_reward.target_angle)  # gravity's, at the target
+pendulum.reset(seed=0)
+physics.state = np.array([tilt_reward.target_angle, 0.0])
+pendulum.step(np.array([-hold_torque], dtype=np.float32))
+assert abs(physics.state[1]) < 1e-6  # that torque holds the pole still at 0.3 rad
+hold_gain_step = tilt_reward.target_angle ** 2 - tilt_reward.ctrl_cost_weight * hold_torque ** 2
+print(f"holding {tilt_reward.target_angle} rad rather than upright: torque {hold_torque:.2f} N m, {hold_gain_step:.4f} "
+      f"more a step, {episode_steps * hold_gain_step:.1f} over a {episode_steps}-step episode")
+assert round(episode_steps * hold_gain_step) == 18 and round(hold_torque, 2) == 1.48  # "about 18 more", "1.48 N m"
+UNSETTLED = 0.5  # rad: an episode whose pole swings further than this over its last 100 steps never settled
 if angles_path.exists() and changes_path.exists():
     angle_rows = list(csv.DictReader(angles_path.open()))
-    settled = {}  # arm -> seed -> the settled angles of its episodes
+    settled, unsettled = {}, []  # arm -> seed -> the settled angles of its episodes; the episodes that never settled
     for row in angle_rows:
         settled.setdefault(row["arm"], {}).setdefault(int(row["seed"]), []).append(float(row["settled_angle"]))
-    table_rows = []
-    for arm, by_seed in settled.items():
-        per_seed = [float(np.median(v)) for v in by_seed.values()]
-        returns_ = [float(r["return"]) for r in angle_rows if r["arm"] == arm]
-        table_rows.append({"arm": arm, "seeds": len(by_seed), "settled angle (rad), median of seeds":
-                           f"{np.median(per_seed):+.3f} ({min(per_seed):+.3f} to {max(per_seed):+.3f})",
-                           "largest |angle| of any episode": f"{max(abs(a) for v in by_seed.values() for a in v):.3f}",
-                           "return (median of episodes)": f"{np.median(returns_):.0f}"})
+        if float(row["settled_max_abs_angle"]) > UNSETTLED:
+            unsettled.append((row["arm"], int(row["seed"]), int(row["episode"])))
+    per_seed = {arm: [float(np.median(v)) for v in by_seed.values()] for arm, by_seed in settled.items()}
+    table_rows = [{"arm": arm, "seeds": len(medians), "settled angle (rad), median of seeds":
+                   f"{np.median(medians):+.3f} ({min(medians):+.3f} to {max(medians):+.3f})",
+                   "seeds leaning to +0.3": f"{sum(m > 0 for m in medians)} of {len(medians)}",
+                   "episodes that never settled": sum(u[0] == arm for u in unsettled),
+                   "return (median of episodes)":
+                       f"{np.median([float(r['return']) for r in angle_rows if r['arm'] == arm]):.0f}"}
+                  for arm, medians in per_seed.items()]
     display(Table(markdown_table(table_rows)))
     change_rows = list(csv.DictReader(changes_path.open()))
     reward_change = [float(r["mean_abs_change"]) for r in change_rows]
     print(f"relabelling changed each source run's stored rewards by {min(reward_change):.2f} to "
-          f"{max(reward_change):.2f} on average (mean |r - r'| over its "
-          f"{int(change_rows[0]['transitions']):,} transitions)")
-    if Path(plan.results_root).resolve() == ROOT_RESULTS:  # the prose's claims, on the book's own measurement
-        assert all(abs(a) < 0.1 for by_seed in settled.values() for v in by_seed.values() for a in v)
-        assert 0.9 <= np.mean(reward_change) <= 1.0 and len(reward_change) == 10
+          f"{max(reward_change):.2f} on average (mean |r - r'| over its {int(change_rows[0]['transitions']):,} "
+          f"transitions); never settled: {unsettled}")
+    if own_results:  # the prose's claims, on the book's own measurement
+        assert all(abs(m) < 0.09 for medians in per_seed.values() for m in medians)  # "within 0.09 rad"
+        assert [(arm, seed) for arm, seed, _ in unsettled] == [("source (old task, 10k)", 11), ("start over", 19)]
+        assert [sum(m > 0 for m in per_seed[arm]) for arm in per_seed] == [4, 8, 7, 8]  # "lean its way"
+        assert round(float(np.mean(reward_change)), 2) == 0.95 and len(reward_change) == 10
+        assert [round(float(np.median([float(r["return"]) for r in angle_rows if r["arm"] == arm])))
+                for arm in per_seed] == [-139, -135, -137, -136]  # the notes' returns on common start states
 else:
     print("the settled angles are not measured on these results (benchmarks/relabel_angles.py)")
 
 # %% [markdown]
-# **Table 7.11.** Where each arm's final policy holds the pole on `softac/Pendulum-tilt0.3-v0`: the mean angle from
-# upright over an episode's last 100 steps, from five start states a seed (`benchmarks/relabel_angles.py`).
+# **Table 7.11.** Where each final policy holds the pole on `softac/Pendulum-tilt0.3-v0`, from five start states a
+# seed (`benchmarks/relabel_angles.py`). The settled angle is the pole's mean angle from upright over an episode's
+# last 100 of 200 steps, after the swing-up: about 0 for a policy that holds it upright (the old task), +0.3 for one
+# that learned the new task. An episode never settled if its pole swung more than 0.5 rad from upright in those
+# steps. The first row is the source policy before the change, for reference.
 #
-# **No arm learned to hold 0.3 rad.** Every episode of every arm ends within 0.1 rad of upright, starting over
-# included. So the redesign's tests have their verdicts, not decided, but its question stays open: the new task was
-# learned by no arm, again. A next design must change the task enough that learning it shows in the measure, or
-# measure the angle itself, and be declared before its runs.
+# **No arm came near 0.3 rad.** Every seed's policy holds the pole within 0.09 rad of upright, starting over included;
+# two episodes, one of the source and one of starting over, never settled. The arms trained on the new reward lean
+# its way by a few hundredths of a radian (7 or 8 seeds of 10 above zero, against the source's 4: a look not
+# declared).
+#
+# **Why so close to upright? Part of the answer is SAC's own objective.** Holding 0.3 rad takes 1.48 N m, three
+# quarters of the motor's limit: $\tanh u = 0.74$ in the squashed Gaussian. Chapter 4's eq. (tanh-log-prob) charges
+# that action $-\log(1 - 0.74^2) = 0.79$ nats of entropy a step, against a torque of zero at the same spread. At the
+# runs' final temperatures that is as much soft reward as the hold earns, or more (the cell below). So the soft
+# objective's own best hold lies nearer upright, and the arms hold less than even that.
+
+# %%
+def soft_hold(theta, alpha):
+    """Soft reward a step of holding the pole still at theta: r' plus alpha times the squash's entropy term."""
+    squashed = physics.m * physics.g * physics.l / 2 * np.sin(theta) / physics.max_torque  # tanh u
+    torque = squashed * physics.max_torque
+    return -(theta - tilt_reward.target_angle) ** 2 - tilt_reward.ctrl_cost_weight * torque ** 2 + alpha * np.log(
+        1 - squashed ** 2)
+
+
+squash_cost = -math.log(1 - (hold_torque / physics.max_torque) ** 2)
+print(f"the squash's entropy cost of holding {tilt_reward.target_angle} rad: {squash_cost:.2f} nats a step")
+held = np.linspace(0.0, 0.4, 4001)  # below the largest angle the motor can hold, asin(0.4) = 0.41 rad
+final_alphas = {}
+for arm, (name, _) in tilt_arms.items():
+    alphas = []  # the temperature at each run's last evaluation
+    for item in plan.items_of(name):
+        path = plan.results_root / f"{item.run.key}.csv"
+        rows = list(csv.DictReader(path.open())) if path.exists() else []
+        if rows and int(float(rows[-1]["step"])) == item.steps:
+            alphas.append(float(rows[-1]["alpha"]))
+    if len(alphas) == len(plan.items_of(name)):
+        final_alphas[arm] = float(np.median(alphas))
+soft_rows = [{"arm": arm, "final temperature (median)": f"{alpha:.2f}",
+              "entropy cost of the hold (alpha x 0.79)": f"{alpha * squash_cost:.3f}",
+              "what the hold earns": f"{hold_gain_step:.3f}",
+              "soft objective's best held angle (rad)": f"{held[np.argmax(soft_hold(held, alpha))]:.2f}"}
+             for arm, alpha in final_alphas.items()]
+if soft_rows:
+    display(Table(markdown_table(soft_rows)))
+else:
+    print("the arms' final temperatures are not in yet")
+assert round(squash_cost, 2) == 0.79
+if own_results:
+    best = {arm: round(float(held[np.argmax(soft_hold(held, alpha))]), 2) for arm, alpha in final_alphas.items()}
+    assert best == {"relabel and continue": 0.16, "continue, stale rewards": 0.16, "start over": 0.09}, best
+    assert all(alpha * squash_cost > 0.8 * hold_gain_step for alpha in final_alphas.values())  # "as much, or more"
+
+# %% [markdown]
+# **Table 7.12.** The static estimate, at each arm's final temperature. Holding the pole still at an angle earns a
+# soft reward $r' + \alpha \log(1 - \tanh^2 u)$ a step, with $\tanh u$ the hold torque over the limit; the last
+# column is the angle that maximises it. It assumes a fixed spread of the pre-squash Gaussian: a sketch, not SAC's
+# solution.
+#
+# **No arm learned to hold 0.3 rad.** Both tests are finished and neither decided, but they do not answer the
+# question behind them: as on Hopper, there was no new learning for reused data to speed up. A next design needs a
+# change where the old policy does clearly worse than one that learned the new task, a target that SAC's entropy does
+# not pull back (a small hold torque), and a measure of the behaviour itself, all declared before its runs.
 #
 # ## 6. Robustness without more learning
 #
@@ -1589,7 +1684,7 @@ robustness_reading = read_hypothesis(plan, "sac-keeps-more-under-perturbation")
 display(kept_share_table(robustness_reading))
 
 # %% [markdown]
-# **Table 7.12.** The declared robustness comparison on HalfCheetah-v5 at 300k steps: each learner's actors' shares of
+# **Table 7.13.** The declared robustness comparison on HalfCheetah-v5 at 300k steps: each learner's actors' shares of
 # their own nominal return at each perturbation's largest size, three actors a side.
 #
 # ## What we learned
@@ -1602,18 +1697,20 @@ display(kept_share_table(robustness_reading))
 #   keep each $\varepsilon_t \sim \mathcal N(0, I)$, so $\pi$'s density stays right, and cut the jitter of chapter 5's
 #   actors to 0.4-0.7 of white noise's. A low-pass filter smooths what the motors receive, at the price of a lag and a
 #   non-Markov robot. Neither pink noise nor the filter cost return we could measure in training.
-# * **The deployed policy is a numpy forward pass** with no torch and no pickle, equal to the agent's action up to
-#   float32 rounding; on this book's computer about 18 times faster than SB3's `predict`, its p99 far inside 8 ms.
+# * **The deployed policy is a numpy forward pass, and trained actors tolerate some of the unseen.** The policy needs
+#   no torch and no pickle, and equals the agent's action up to float32 rounding. On this book's computer it runs
+#   about 18 times faster than SB3's `predict`, its p99 far inside 8 ms. Chapter 5's HalfCheetah actors keep at least a
+#   third of their return under the largest push and friction cut, and about nothing at four times their mass.
+#   Whether SAC is more robust than TD3 is the declared test `sac-keeps-more-under-perturbation`, pending.
 # * **A one-step delay breaks the Markov property; a 4-step history holds the pending command.** With three runs a
 #   side, plain delayed SAC ended below undelayed SAC and the history runs above both. **The history also helps with
 #   no delay at all**: on ten fresh seeds a side, Hopper's median return at 100k was 1,857 with it and 876 without,
 #   decided by the test declared before those runs (`history-above-plain`, one-sided $p = 0.0014$).
-# * **Relabelling gives stored transitions the new reward exactly; trained actors tolerate some of the unseen.**
-#   Whether reuse pays is still open. On Pendulum asked to hold 0.3 rad, relabelling and continuing was not shown
-#   above starting over or above the stale rewards (`relabel-above-restart`, `relabel-above-stale`: not decided), and
-#   no arm learned to hold 0.3 rad. Chapter 5's HalfCheetah actors keep at least a third of their return under the
-#   largest push and friction cut, and about nothing at four times their mass. Whether SAC is more robust than TD3 is
-#   the declared test `sac-keeps-more-under-perturbation`, pending.
+# * **Relabelling is exact; whether reuse pays is still unmeasured.** Stored transitions get, bit for bit, the reward
+#   the new task pays. But twice (Hopper at 1 m/s, Pendulum at 0.3 rad) no arm learned the new task in its budget,
+#   and on Pendulum both declared tests are not decided (`relabel-above-restart`, `relabel-above-stale`). What helped
+#   early there was keeping the trained agent, relabelled or not. Before testing reuse, check that the old policy does
+#   clearly worse on the new task, and that SAC's entropy does not price the new behaviour out.
 #
 # The cell below checks that these bullets claim no decision that a declared comparison has not made.
 
@@ -1917,7 +2014,7 @@ if follow_up_done:
 #
 # **The first design's runs.** Hopper, after 50k steps of running flat out, was asked to run at 1 m/s for 30k new
 # steps in three arms: relabel and continue, continue with the stale rewards, and start over. No arm learned the new
-# task (Table 7.13, Figure 7.12).
+# task (Table 7.14, Figure 7.12).
 
 # %%
 reuse_names = ("ch07-relabel-source", "ch07-relabel", "ch07-relabel-stale", "ch07-relabel-restart")
@@ -1943,7 +2040,7 @@ for at in (5_000, new_steps):
 display(pairs_table(reuse_table_arms, reuse_pairs))
 
 # %% [markdown]
-# **Table 7.13.** Hopper asked to run at 1 m/s: the relabelled continuation against the stale continuation and against
+# **Table 7.14.** Hopper asked to run at 1 m/s: the relabelled continuation against the stale continuation and against
 # starting over, at 5k and 30k new steps, evaluated under the new reward.
 
 # %%
@@ -1972,7 +2069,7 @@ print("plotted:", drawn)
 #
 # **What holding 1 m/s earns.** Holding 1 m/s for a whole episode earns about 1,000: no speed penalty, and a healthy
 # bonus of 1 on each of 1,000 steps, less a small control cost. A continuation's step count includes its source's 50k
-# (Table 7.13 counts new steps).
+# (Table 7.14 counts new steps).
 #
 # The run plan trains SAC on Hopper-v5 for 50k steps with a buffer that keeps `x_velocity` and `reward_survive`
 # (`ch07-relabel-source`, seeds 0-2). These are by today's code on `ch06-twin-q`'s seeds, whose evaluations they must
@@ -1994,7 +2091,13 @@ print("plotted:", drawn)
 # at 10k steps, with ten fresh seeds an arm; its 40 runs trained in one session, since a continuation needs its
 # source's checkpoint on the same machine. Table 7.11 comes from `benchmarks/relabel_angles.py`, run on those runs'
 # final checkpoints where they trained (a 2-core AMD EPYC); it also writes how much relabelling changed each source's
-# stored rewards (`book/results/ch07_relabel_pendulum_reward_change.csv`).
+# stored rewards (`book/results/ch07_relabel_pendulum_reward_change.csv`). The checkpoints are not committed, so its
+# CSVs can be rebuilt only by training the runs again. The declared `relabel-above-restart` reads its two arms on
+# different start states: a run's evaluation episodes start from states seeded by its seed and step, so a
+# continuation at its step 20,000 and a restart at 10,000 never share one, and Pendulum's return varies with the start
+# state by hundreds. Its p and interval treat those scores as exchangeable, which they are not quite;
+# `relabel-above-stale` compares the same seeds at the same step, so its start states are paired. On Table 7.11's
+# five common start states the three arms' median returns are -135, -137 and -136.
 
 # %%
 restart_config = SACConfig.from_dict(plan.experiments["ch07-relabel-restart"].get("config", {}))
