@@ -728,11 +728,14 @@ display(table(pair_rows(comparison, PAIRS, ROBOTS)))
 # the runs. The two arms differ in four settings at once (learning rate, networks, batch and warm-up), so it cannot say
 # which one matters. The Reproducibility notes give both tests robot by robot.
 #
-# The third test, `twin-above-single-critic`, is pending; so far its two sides overlap.
+# **The third test, `twin-above-single-critic`, is not decided: two critics are not shown to end above one** on
+# Hopper at 100k (one-sided $p = 0.12$, ten runs a side). The twin critics' median is 777 against one critic's 567,
+# and a random pair favours the twins 66 times in 100, with an interval (40 to 89) that includes an even 50.
 
 # %%
 # what the text says of each test: "pending", "decided" or "not decided"
-STATED = {"sac-above-td3-current": "decided", "sac-above-td3-paper": "not decided", "twin-above-single-critic": "pending"}
+STATED = {"sac-above-td3-current": "decided", "sac-above-td3-paper": "not decided",
+          "twin-above-single-critic": "not decided"}
 assert {name for name, h in plan.hypotheses.items() if h.chapter == 6} == set(STATED)
 readings = {name: read_hypothesis(plan, name) for name in STATED}
 stale = []  # tests that completed after the text was written (only on made-up results: the book's own fail below)
@@ -756,6 +759,12 @@ for name, reading in readings.items():
 
 
 display(table(verdict_rows(readings.values())))
+twin_reading = readings["twin-above-single-critic"]
+if OWN_RESULTS and twin_reading.complete:  # the paragraph on the third test, number by number
+    twin_c = twin_reading.comparison
+    assert f"{twin_c.p:.2f}" == "0.12" and round(100 * twin_c.probability) == 66
+    assert [round(100 * x) for x in twin_c.probability_interval] == [40, 89]
+    assert [round(float(np.median(list(side.values())))) for side in twin_reading.scores["Hopper-v5"]] == [777, 567]
 
 # %% [markdown]
 # **Table 6.4.** The chapter's declared comparisons: the runs in so far of ten a side, each side's median and, once
@@ -914,8 +923,8 @@ for piece in [discounted_returns, counted_states, overestimation_from, overestim
 # on a robot. Every one-critic run's bias lies above every twin run's, and each is more than 100 above zero over 80k
 # to 100k: in each run its $Q$ is about twice the soft return it estimates. The twin critics' bias is small and
 # slightly negative, $-17$ ($-31$ to $0.7$): on average an underestimate of about a tenth of their $Q$. The returns do
-# not show the difference yet: the two sides' returns overlap (Table 6.6). The ten-run test `twin-above-single-critic`
-# asks about the return.
+# not show it: with ten runs a side, the declared test `twin-above-single-critic` does not decide (Table 6.4,
+# $p = 0.12$).
 
 # %%
 OVERESTIMATION = {"two critics (min)": "ch06-twin-q", "one critic": "ch06-single-q"}
@@ -1192,8 +1201,8 @@ plot_robots(family, ["Hopper-v5"], "The policy family on Hopper-v5, 100k steps",
 #   Against PPO three runs do not settle it.
 # * **A critic's bias can be measured against the soft Monte-Carlo return, counting only states far enough from the
 #   time limit.** Measured so, one critic overestimated: its $Q$ was about twice its soft return in each of its three
-#   runs. The twin critics' bias was small and slightly negative. Whether that costs return by 100k, three runs cannot
-#   see: `twin-above-single-critic` is declared and pending.
+#   runs. The twin critics' bias was small and slightly negative. Ten runs a side did not show that the
+#   overestimation costs return by 100k (`twin-above-single-critic`, not decided, $p = 0.12$).
 # * **The Beta policy meets the same entropy limits as the tanh-Gaussian, but a different shape.** It reaches closer
 #   to the bound at the same mean and entropy; only the tanh-Gaussian can pile its mass at both ends. On Hopper its
 #   three runs are not separated from SAC's.

@@ -163,8 +163,8 @@ def test_a_sweep_whose_settings_tie_compares_no_setting_with_itself(monkeypatch,
 
 def test_a_declared_comparison_that_completes_after_the_text_prints_a_note_and_breaks_nothing(monkeypatch,
                                                                                            results_root):
-    """The text calls twin-above-single-critic pending; once its ten seeds a side are committed (here: every twin
-    seed far above every single-critic seed, so the test decides), the chapter says the text is behind, and runs."""
+    """The text calls twin-above-single-critic not decided; on results where it decides (here: every twin seed far
+    above every single-critic seed), the chapter says the text is behind, and runs."""
     plan = runs.load_plan(results_root=results_root)
 
     def rows(final):
@@ -178,7 +178,7 @@ def test_a_declared_comparison_that_completes_after_the_text_prints_a_note_and_b
             publish_made_up_run(plan, experiment, seed, 100_000, rows(final + seed), env_id="Hopper-v5")
     text = run_chapter(CHAPTER, monkeypatch, results_root)
     assert "note: twin-above-single-critic is complete (decided, p = " in text
-    assert "the text above still calls it pending" in text
+    assert "the text above still calls it not decided" in text
     # and the closing check lists it among the sentences it could not check (the book's own results would fail instead)
     not_checked = [line for line in text.splitlines() if line.startswith("NOT CHECKED: the sentences on these declared "
                                                                          "tests, whose state on these results is not")]
