@@ -99,6 +99,7 @@ QUICK = quick_mode()
 ROOT_RESULTS = Path(softac.__file__).resolve().parents[1] / "book" / "results"  # the book's own
 THOUSANDS = FuncFormatter(lambda x, _: f"{x / 1000:g}k")  # environment steps on an axis
 plan = load_plan()
+own_results = Path(plan.results_root).resolve() == ROOT_RESULTS  # the book's own, not made-up ones
 # SAC on Hopper-v5 by today's code (chapter 6's twin-critic runs): the reference of every Hopper variant below
 white_runs = plan.results("ch06-twin-q")
 REFERENCE_STEPS = plan.items_of("ch06-twin-q")[0].steps
@@ -1243,7 +1244,7 @@ else:
 # %%
 history_reading = read_hypothesis(plan, "history-above-plain")
 display(verdict_table([history_reading]))
-if history_reading.complete and Path(plan.results_root).resolve() == ROOT_RESULTS:  # the figures the text quotes
+if history_reading.complete and own_results:  # the figures the text quotes
     history_c = history_reading.comparison
     history_arms = [sorted(side.values()) for side in history_reading.scores["Hopper-v5"]]
     assert history_reading.decided and f"{history_c.p:.2g}" == "0.0014"
@@ -1445,7 +1446,6 @@ legend_or_pending(ax, bool(tilt_drawn))
 plt.tight_layout()
 plt.show()
 print("plotted:", tilt_drawn or "nothing yet")
-own_results = Path(plan.results_root).resolve() == ROOT_RESULTS
 if len(tilt_drawn) == 3 and own_results:  # the figures the text below quotes
     tilt_medians = {label: np.median(plan.results(name)[TILT]["returns"], axis=0) for label, (name, _) in
                     tilt_arms.items()}  # per evaluation; a continuation's first is at 0 new steps, a restart's at 1k
@@ -1719,7 +1719,6 @@ STATED = {"history-above-plain": "decided", "relabel-above-restart": "not decide
           "relabel-above-stale": "not decided", "sac-keeps-more-under-perturbation": "pending"}  # what the bullets above say of each declared comparison
 assert set(STATED) == {name for name, h in plan.hypotheses.items() if h.chapter == 7}  # every one of this chapter's
 readings = {name: read_hypothesis(plan, name) for name in STATED}
-own_results = Path(plan.results_root).resolve() == ROOT_RESULTS
 for name, stated in STATED.items():
     reading = readings[name]
     state = "pending" if not reading.complete else "decided" if reading.decided else "not decided"
@@ -2133,7 +2132,7 @@ if source_runs and twin_runs:
     same = np.array_equal(*rows, equal_nan=True)
     print(f"ch07-relabel-source against ch06-twin-q, seeds {shared_seeds} at {len(shared_steps)} shared evaluation "
           f"steps: {'identical' if same else 'NOT identical'}")
-    assert same or Path(plan.results_root).resolve() != ROOT_RESULTS  # simulated results may differ
+    assert same or not own_results  # simulated results may differ
 
 # %% [markdown]
 # ### 6. Robustness: Experiment 8
@@ -2375,7 +2374,7 @@ PENDING: set[str] = set()  # the list's pending: none, every run of the chapter 
 # the findings' runs ("h-" experiments, issue 33) are read through their declared hypotheses, pending until complete
 CH07 = [name for name in plan.experiments if plan.experiments[name].get("chapter") == 7 and not name.startswith("h-")]
 complete = {name: experiment_state(plan, name).complete for name in CH07}
-if Path(plan.results_root).resolve() == ROOT_RESULTS:  # on the book's own results, the list must be up to date
+if own_results:  # on the book's own results, the list must be up to date
     assert {name for name, done in complete.items() if not done} <= PENDING, "the list calls a missing run finished"
     finished_since = sorted(name for name in PENDING if complete[name])
     if finished_since:  # committing a finished run must not break the book; the next edit of the list states it

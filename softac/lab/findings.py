@@ -145,7 +145,8 @@ def _cli_hypotheses(args) -> int:
           + ("left unknown" if left is None else f"about {left:.1f} left") + " (the rows overlap where 'shares' says)")
     print("\nThe claims, each as declared (no correction for testing several):")
     for name, h in plan.hypotheses.items():
-        print(f"  {name}: {h.claim}. A = {arm_description(h, h.a)}; B = {arm_description(h, h.b)}; {h.measure.replace('_', ' ')}, "
+        print(f"  {name}: {h.claim}. A = {arm_description(h, h.a)}; B = {arm_description(h, h.b)}; "
+              f"{h.measure.replace('_', ' ')}, "
               f"{h.test} test, one-sided ({'A above B' if h.alternative == 'greater' else 'A below B'}), alpha "
               f"{h.alpha}, {h.seeds_per_arm} seeds a side on each of {len(h.tasks)} task(s)"
               + (f"\n    note: {' '.join(h.note.split())}" if h.note else ""))
