@@ -1373,7 +1373,7 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # The first experiment asked Hopper, after 50k steps of running flat out, to run at 1 m/s for 30k new steps, in three
 # arms: relabel and continue, continue with the stale rewards, and start over. **No arm learned the new task, so reuse
 # had nothing to show.** Every run ended below 200, far below the roughly 1,000 that holding 1 m/s for a whole episode
-# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.14, Figure 7.12).
+# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.15, Figure 7.13).
 #
 # ### A second design: Pendulum asked to hold 0.3 rad
 #
@@ -1587,6 +1587,59 @@ if own_results:
 # change where the old policy does clearly worse than one that learned the new task, a target that SAC's entropy does
 # not pull back (a small hold torque), and a measure of the behaviour itself, all declared before its runs.
 #
+# ### A third design: Pendulum asked to hang still
+#
+# The third design turns the old task upside down. After 10k steps of swinging the pole up, SAC is asked to hang it
+# still at the bottom (`softac/Pendulum-down-v0`):
+#
+# $$ r'' = -\big(\operatorname{wrap}(\theta - \pi)^2 + 0.1\,\dot\theta^2 + 0.001\,a^2\big). $$
+#
+# It meets the three conditions. The old policy is now the worst one: it holds the pole upright, which costs
+# $\pi^2 \approx 9.9$ a step, the most the angle term can charge. Hanging still needs no torque, so SAC's entropy has
+# nothing to price out. And the return is a direct measure here: a policy that swings up loses hundreds where one that
+# hangs still loses tens.
+#
+# The same three arms run on ten fresh seeds, 10k new steps each. One flaw of the second design is fixed: starting
+# over is now evaluated from the continuations' start states (`eval_step_offset` in the run plan), so at each count of
+# new steps all three arms face the same episodes. The two comparisons were declared before the runs, after a
+# two-seed pilot (Reproducibility notes): **`relabel-down-above-stale`** and **`relabel-down-above-restart`**, read at
+# 10k new steps as before.
+
+# %%
+DOWN = "softac/Pendulum-down-v0"
+down_reward = relabel.reward_of(DOWN)
+assert down_reward.target_angle == math.pi and down_reward.ctrl_cost_weight == tilt_reward.ctrl_cost_weight
+upright, bottom = np.array([[1.0, 0.0, 0.0]]), np.array([[-1.0, 0.0, 0.0]])  # (cos theta, sin theta, thetadot)
+still = np.zeros((1, 1))
+assert math.isclose(-down_reward(upright, still, None, {})[0], math.pi ** 2) and down_reward(bottom, still, None, {})[0] == 0
+print(f"r'' a step: {down_reward(upright, still, None, {})[0]:.2f} held upright, {down_reward(bottom, still, None, {})[0]:.0f}"
+      " hanging still")
+down_readings = [read_hypothesis(plan, name) for name in ("relabel-down-above-stale", "relabel-down-above-restart")]
+display(verdict_table(down_readings))
+down_source_steps = plan.items_of("h-relabel-down-source")[0].steps
+down_arms = {"relabel and continue": ("h-relabel-down", down_source_steps),
+             "continue, stale rewards": ("h-relabel-down-stale", down_source_steps),
+             "start over": ("h-relabel-down-restart", 0)}
+fig, ax = plt.subplots(figsize=(7, 3.6))
+down_drawn = []
+for label, (name, offset) in down_arms.items():
+    run_ = plan.results(name).get(DOWN)
+    if run_ is not None:
+        plot_learning_curves(ax, run_["steps"] - offset, run_["returns"], label=f"{label}, {len(run_['seeds'])} seeds")
+        down_drawn.append(label)
+ax.set(title="Pendulum asked to hang still: reusing the old data or starting over", xlabel="new environment steps",
+       ylabel="deterministic return (new reward)")
+ax.xaxis.set_major_formatter(THOUSANDS)
+legend_or_pending(ax, bool(down_drawn))
+plt.tight_layout()
+plt.show()
+print("plotted:", down_drawn or "nothing yet")
+
+# %% [markdown]
+# **Table 7.13** (above the figure) gives the declared verdicts; **Figure 7.11** the three arms over their 10k new
+# steps under the new reward (mean, and the band from the worst seed to the best). The runs are in the queue; until
+# they finish, both tests read pending.
+#
 # ## 6. Robustness without more learning
 #
 # The Minitaur walked over ground it had never seen. `softac.robot.perturb` puts a trained robot under conditions
@@ -1663,7 +1716,7 @@ else:
     print("no exported HalfCheetah-v5 actor of chapter 5 is committed: nothing to perturb")
 
 # %% [markdown]
-# **Figure 7.11.** Chapter 5's HalfCheetah actors (SAC, 300k steps) under perturbations they never met in training:
+# **Figure 7.12.** Chapter 5's HalfCheetah actors (SAC, 300k steps) under perturbations they never met in training:
 # each actor's return as a share of its own nominal return, against the perturbation's size.
 #
 # Pushes of 50 N cost these actors almost nothing. The largest push (400 N), and a floor with 1% of its friction,
@@ -1684,7 +1737,7 @@ robustness_reading = read_hypothesis(plan, "sac-keeps-more-under-perturbation")
 display(kept_share_table(robustness_reading))
 
 # %% [markdown]
-# **Table 7.13.** The declared robustness comparison on HalfCheetah-v5 at 300k steps: each learner's actors' shares of
+# **Table 7.14.** The declared robustness comparison on HalfCheetah-v5 at 300k steps: each learner's actors' shares of
 # their own nominal return at each perturbation's largest size, three actors a side.
 #
 # ## What we learned
@@ -1716,7 +1769,8 @@ display(kept_share_table(robustness_reading))
 
 # %%
 STATED = {"history-above-plain": "decided", "relabel-above-restart": "not decided",
-          "relabel-above-stale": "not decided", "sac-keeps-more-under-perturbation": "pending"}  # what the bullets above say of each declared comparison
+          "relabel-above-stale": "not decided", "relabel-down-above-stale": "pending",
+          "relabel-down-above-restart": "pending", "sac-keeps-more-under-perturbation": "pending"}  # what the bullets above say of each declared comparison
 assert set(STATED) == {name for name, h in plan.hypotheses.items() if h.chapter == 7}  # every one of this chapter's
 readings = {name: read_hypothesis(plan, name) for name in STATED}
 for name, stated in STATED.items():
@@ -2013,7 +2067,7 @@ if follow_up_done:
 #
 # **The first design's runs.** Hopper, after 50k steps of running flat out, was asked to run at 1 m/s for 30k new
 # steps in three arms: relabel and continue, continue with the stale rewards, and start over. No arm learned the new
-# task (Table 7.14, Figure 7.12).
+# task (Table 7.15, Figure 7.13).
 
 # %%
 reuse_names = ("ch07-relabel-source", "ch07-relabel", "ch07-relabel-stale", "ch07-relabel-restart")
@@ -2039,7 +2093,7 @@ for at in (5_000, new_steps):
 display(pairs_table(reuse_table_arms, reuse_pairs))
 
 # %% [markdown]
-# **Table 7.14.** Hopper asked to run at 1 m/s: the relabelled continuation against the stale continuation and against
+# **Table 7.15.** Hopper asked to run at 1 m/s: the relabelled continuation against the stale continuation and against
 # starting over, at 5k and 30k new steps, evaluated under the new reward.
 
 # %%
@@ -2063,12 +2117,12 @@ plt.show()
 print("plotted:", drawn)
 
 # %% [markdown]
-# **Figure 7.12.** The three arms on Hopper at 1 m/s over 30k new steps. All stay far below the roughly 1,000 that
+# **Figure 7.13.** The three arms on Hopper at 1 m/s over 30k new steps. All stay far below the roughly 1,000 that
 # holding the speed would earn.
 #
 # **What holding 1 m/s earns.** Holding 1 m/s for a whole episode earns about 1,000: no speed penalty, and a healthy
 # bonus of 1 on each of 1,000 steps, less a small control cost. A continuation's step count includes its source's 50k
-# (Table 7.14 counts new steps).
+# (Table 7.15 counts new steps).
 #
 # The run plan trains SAC on Hopper-v5 for 50k steps with a buffer that keeps `x_velocity` and `reward_survive`
 # (`ch07-relabel-source`, seeds 0-2). These are by today's code on `ch06-twin-q`'s seeds, whose evaluations they must
@@ -2097,6 +2151,16 @@ print("plotted:", drawn)
 # state by hundreds. Its p and interval treat those scores as exchangeable, which they are not quite;
 # `relabel-above-stale` compares the same seeds at the same step, so its start states are paired. On Table 7.11's
 # five common start states the three arms' median returns are -135, -137 and -136.
+#
+# The third design (`h-relabel-down*`, seeds 20-29) was chosen after a two-seed pilot on seeds 0 and 1, outside the
+# book's results (its runs are not kept). The pilot tried two changes. A torque cost 250 times dearer
+# (`ctrl_cost_weight` 0.25) changed the old policy's return by about 20, and no arm moved from it in 10k new steps:
+# the swing-up spends little torque. Hanging still separated the arms: after 10k new steps, relabel and continue ended
+# at -46 and -48, the stale continuation at -1,315 and -1,589, starting over at -40 and -43. So
+# `relabel-down-above-stale` was expected to decide, and `relabel-down-above-restart` is the sources' direction, which
+# the pilot did not show; both were declared in `book/runs.toml` before any run of seeds 20-29. The restart's
+# `eval_step_offset = 10_000` seeds its evaluation at step k as a continuation's at 10,000 + k, so every comparison
+# of this design is paired by start state.
 
 # %%
 restart_config = SACConfig.from_dict(plan.experiments["ch07-relabel-restart"].get("config", {}))
@@ -2259,7 +2323,7 @@ else:
           f"comparison is not made")
 
 # %% [markdown]
-# **Figure 7.13.** The Ant sweep: SAC (chapter 5's actors, 100k steps) against TD3 (its authors' current settings,
+# **Figure 7.14.** The Ant sweep: SAC (chapter 5's actors, 100k steps) against TD3 (its authors' current settings,
 # 100k steps) under each perturbation, every size, ten episodes each.
 #
 # ### 6. Robustness: the declared HalfCheetah test

@@ -250,3 +250,50 @@ def test_relabel_without_a_source_is_an_error(tmp_path):
     path.write_text(path.read_text().replace('start_from = "old"\n', ""))
     with pytest.raises(runs.PlanError, match="relabel = true needs start_from"):
         runs.load_plan(path, tmp_path / "results")
+
+
+def test_eval_step_offset_moves_the_evaluation_start_states_and_nothing_else(tmp_path):
+    """A fresh run scored against a continuation of an N-step source sets eval_step_offset = N: at its step k it meets
+    the start states the continuation meets at N + k. Its training is the plain run's, bit for bit."""
+    plan = runs.load_plan(write_plan(tmp_path, extra=textwrap.dedent(f"""
+        [[experiment]]
+        name = "fresh"
+        chapter = 7
+        results = "fresh"
+        envs = ["Pendulum-v1"]
+        seeds = [0]
+        steps = 200
+        config = {TINY}
+
+        [[experiment]]
+        name = "fresh-offset"
+        chapter = 7
+        results = "fresh_offset"
+        envs = ["Pendulum-v1"]
+        seeds = [0]
+        steps = 200
+        config = {TINY}
+        eval_step_offset = 300
+        """)), tmp_path / "results")
+    offset = plan.runs["fresh_offset/Pendulum-v1_seed0"]
+    assert offset.fingerprint()["eval_step_offset"] == 300
+    assert "eval_step_offset" not in plan.runs["fresh/Pendulum-v1_seed0"].fingerprint()  # older runs' fingerprints
+    root = tmp_path / "runs"
+    for key in ("fresh/Pendulum-v1_seed0", "fresh_offset/Pendulum-v1_seed0"):
+        train(plan, key, 200, root)
+    plain, shifted = (newest_state(root, key) for key in ("fresh/Pendulum-v1_seed0", "fresh_offset/Pendulum-v1_seed0"))
+    assert all(torch.equal(plain["agent"]["actor"][k], shifted["agent"]["actor"][k]) for k in plain["agent"]["actor"])
+    rows = lambda key: list(csv.DictReader((plan.results_root / f"{key}.csv").open()))  # noqa: E731
+    agent = trainer_from_checkpoint(plain, "Pendulum-v1", seed=0).agent  # the agent of step 200, either run
+    at_500 = evaluate(agent, make_env("Pendulum-v1"), 2, seed=10_000 + 200 + 300)
+    at_200 = evaluate(agent, make_env("Pendulum-v1"), 2, seed=10_000 + 200)
+    assert float(rows("fresh_offset/Pendulum-v1_seed0")[-1]["return_mean"]) == round(float(at_500.mean()), 2)
+    assert float(rows("fresh/Pendulum-v1_seed0")[-1]["return_mean"]) == round(float(at_200.mean()), 2)
+    assert round(float(at_500.mean()), 2) != round(float(at_200.mean()), 2)
+
+
+def test_a_bad_eval_step_offset_is_a_plan_error(tmp_path):
+    plan = write_plan(tmp_path, extra='\n[[experiment]]\nname = "bad"\nchapter = 7\nresults = "bad"\n'
+                                      'envs = ["Pendulum-v1"]\nseeds = [0]\nsteps = 100\neval_step_offset = -5\n')
+    with pytest.raises(runs.PlanError, match="eval_step_offset must be a non-negative integer, got -5"):
+        runs.load_plan(plan, tmp_path / "results")

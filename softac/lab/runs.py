@@ -130,7 +130,7 @@ DIAGNOSTICS = {"measure_overestimation": {"sac", "sac-v1", "sac-beta", "td3", "d
 OVERESTIMATION_SEED, STOCHASTIC_NOISE_SEED = 3_000_000, 4_000_000
 EXPERIMENT_KEYS = {"name", "chapter", "algo", "envs", "seeds", "steps", "priority", "config", "results",
                    "eval_every", "eval_episodes", "checkpoint_every", "export_actor", "log_episodes", "description",
-                   "info_keys", "start_from", "relabel", "bug", *DIAGNOSTICS}
+                   "info_keys", "start_from", "relabel", "bug", "eval_step_offset", *DIAGNOSTICS}
 # learners whose trainer keeps the log of its training episodes (softac.train.Trainer.episodes); the same learners
 # (softac.train.Trainer's) can keep info values in their buffer (``info_keys``) and continue another run
 # (``start_from``, chapter 7's data reuse)
@@ -196,6 +196,9 @@ class Run:
     relabel: bool = False  # a continuation on a reward variant: recompute every stored reward first (eq. relabel)
     dashboard: bool = False  # the rows get chapter 9's dashboard columns (softac.lab.dashboard.COLUMNS)
     bug: str = ""  # chapter 9: a bug of softac.lab.bugs.BUGS planted into the run's SAC.update (one line changed)
+    # evaluation episodes seeded as if at step + eval_step_offset: a fresh run measured against a continuation of an
+    # N-step source sets N, so that both meet the same start states at equal new steps
+    eval_step_offset: int = 0
 
     @property
     def key(self) -> str:
@@ -215,6 +218,8 @@ class Run:
             fingerprint |= {"start_from": self.start_from, "start_steps": self.start_steps, "relabel": self.relabel}
         if self.bug:  # a planted bug changes the training (named only when set, as the options below)
             fingerprint["bug"] = self.bug
+        if self.eval_step_offset:  # named only when set, so that older runs keep their fingerprint
+            fingerprint["eval_step_offset"] = self.eval_step_offset
         # a diagnostic changes the rows, not the training; named only when on, so that the checkpoints of runs
         # without one keep the fingerprint they were made with
         return fingerprint | {option: True for option in DIAGNOSTICS if getattr(self, option)}
@@ -401,6 +406,9 @@ def load_plan(path=None, results_root=None) -> Plan:
                 fail(f"{key} must be a non-negative integer, got {spec[key]!r}", key)
         if not all(is_int(s) and s >= 0 for s in spec["seeds"]):
             fail(f"seeds must be non-negative integers, got {spec['seeds']!r}", "seeds")
+        if not (is_int(spec.get("eval_step_offset", 0)) and spec.get("eval_step_offset", 0) >= 0):
+            fail(f"eval_step_offset must be a non-negative integer, got {spec['eval_step_offset']!r}",
+                 "eval_step_offset")
         if not isinstance(spec.get("export_actor", False), bool):
             fail(f"export_actor must be true or false, got {spec['export_actor']!r}", "export_actor")
         if spec.get("export_actor", False) and spec["algo"] not in EXPORTS_ACTOR:
@@ -438,7 +446,8 @@ def load_plan(path=None, results_root=None) -> Plan:
                           bool(spec.get("export_actor", False)), **{o: spec.get(o, False) for o in DIAGNOSTICS},
                           log_episodes=bool(spec.get("log_episodes", False)), info_keys=tuple(info_keys),
                           start_from=source_key, start_steps=source["steps"] if source is not None else 0,
-                          relabel=bool(spec.get("relabel", False)), bug=spec.get("bug", ""))
+                          relabel=bool(spec.get("relabel", False)), bug=spec.get("bug", ""),
+                          eval_step_offset=spec.get("eval_step_offset", 0))
                 if run.key in runs:
                     first = runs[run.key]
                     if first.fingerprint() != run.fingerprint() or first.checkpoint_every != run.checkpoint_every:
@@ -469,7 +478,8 @@ def training_fingerprint(run: Run) -> dict:
     resolved = {k: list(v) if isinstance(v, tuple) else v for k, v in resolved.items()}
     return {"algo": run.algo, "env_id": run.env_id, "config": resolved, "eval_every": run.eval_every,
             "eval_episodes": run.eval_episodes, "start_from": run.start_from.split("/")[0] if run.start_from else "",
-            "start_steps": run.start_steps, "relabel": run.relabel, "bug": run.bug}
+            "start_steps": run.start_steps, "relabel": run.relabel, "bug": run.bug,
+            **({"eval_step_offset": run.eval_step_offset} if run.eval_step_offset else {})}
 
 
 def _hypotheses(entries: list, experiments: dict, items: list, path: Path, text: str) -> dict[str, Hypothesis]:
@@ -973,7 +983,8 @@ def _meta(run: Run, trainer, rows, wall: float, uid: str, target: int, resumes: 
             "steps_target": target, "steps_done": done, "finished": done >= target,
             "eval_every": run.eval_every, "eval_episodes": run.eval_episodes,
             "evaluation": f"deterministic action ({EVALUATION_ACTION.get(run.algo, 'tanh of the mean')}), "
-                          f"mean of {run.eval_episodes} episodes",
+                          f"mean of {run.eval_episodes} episodes" + (f", seeded as at step + {run.eval_step_offset:,}"
+                                                                     if run.eval_step_offset else ""),
             **_config_meta(trainer.config), "config_overrides": run.overrides,
             "update": getattr(trainer, "update_name", run.algo),  # fused or reference (SAC's gradient step)
             **({"bug": run.bug} if run.bug else {}),  # chapter 9: the planted bug, named where the results are read
@@ -1029,7 +1040,8 @@ def diagnostic_columns(run: Run, agent, env, step: int) -> dict:
 
     columns = {}
     if run.eval_stochastic:
-        returns = diagnostics.evaluate_stochastic(agent, env, run.eval_episodes, seed=run.seed + 10_000 + step,
+        returns = diagnostics.evaluate_stochastic(agent, env, run.eval_episodes,
+                                                  seed=run.seed + 10_000 + step + run.eval_step_offset,
                                                   noise_seed=run.seed + STOCHASTIC_NOISE_SEED + step)
         columns |= {"return_stochastic_mean": round(float(returns.mean()), 2),
                     "return_stochastic_std": round(float(returns.std()), 2)}
@@ -1222,7 +1234,7 @@ class _Lane:
 
     def evaluation_row(self, step: int, stop: Stop | None = None) -> dict | None:
         """The evaluation at ``step``: ``run.eval_episodes`` deterministic episodes, one evaluate() each (episode e
-        seeded seed + 10,000 + step + e, as one call for them all seeds them), then the diagnostics. None if ``stop()``
+        seeded seed + 10,000 + step + eval_step_offset + e, as one call for them all seeds them), then the diagnostics. None if ``stop()``
         turns true between two episodes, or before the diagnostics (each of which runs to its end)."""
         from softac.train import evaluate
 
@@ -1232,7 +1244,7 @@ class _Lane:
         for episode in range(run.eval_episodes):
             if _stop_requested(stop):
                 return None
-            returns += list(evaluate(agent, self.eval_env, 1, seed=run.seed + 10_000 + step + episode,
+            returns += list(evaluate(agent, self.eval_env, 1, seed=run.seed + 10_000 + step + run.eval_step_offset + episode,
                                      successes=successes))
         returns = np.array(returns)
         if any(getattr(run, option) for option in DIAGNOSTICS) and _stop_requested(stop):
@@ -1296,7 +1308,7 @@ def pack_key(run: Run) -> tuple | None:
     if run.overrides.get("fused_update", True) is False:
         return None
     return (run.env_id, run.config, run.eval_every, run.eval_episodes, run.checkpoint_every, run.steps,
-            run.export_actor, run.log_episodes, *(getattr(run, option) for option in DIAGNOSTICS))
+            run.export_actor, run.log_episodes, run.eval_step_offset, *(getattr(run, option) for option in DIAGNOSTICS))
 
 
 class _PackedLearner:

@@ -230,6 +230,8 @@ CHAPTER7_REWARD_VARIANTS = {  # env id: (base, the changed reward)
     "softac/Pendulum-torque0.1-v0": ("Pendulum-v1", PendulumReward(ctrl_cost_weight=0.1)),  # torque 100x dearer
     # hold the pole 0.3 rad from upright: gravity's torque there, (m g l / 2) sin 0.3 = 1.48, is within the motor's 2
     "softac/Pendulum-tilt0.3-v0": ("Pendulum-v1", PendulumReward(target_angle=0.3)),
+    # hang the pole still at the bottom: the old task's swing-up is now the worst thing to do; no torque holds it there
+    "softac/Pendulum-down-v0": ("Pendulum-v1", PendulumReward(target_angle=math.pi)),
 }
 for _env_id, (_base, _reward) in CHAPTER7_REWARD_VARIANTS.items():
     register_reward_variant(_env_id, _base, _reward)
