@@ -1432,20 +1432,28 @@ tilt_source_steps = plan.items_of("h-relabel-pendulum-source")[0].steps  # a con
 tilt_arms = {"relabel and continue": ("h-relabel-pendulum", tilt_source_steps),
              "continue, stale rewards": ("h-relabel-pendulum-stale", tilt_source_steps),
              "start over": ("h-relabel-pendulum-restart", 0)}  # label: (experiment, steps before the new task)
-fig, ax = plt.subplots(figsize=(7, 3.6))
-tilt_drawn = []
-for label, (name, offset) in tilt_arms.items():
-    run_ = plan.results(name).get(TILT)
-    if run_ is not None:
-        plot_learning_curves(ax, run_["steps"] - offset, run_["returns"], label=f"{label}, {len(run_['seeds'])} seeds")
-        tilt_drawn.append(label)
-ax.set(title="Pendulum asked to hold 0.3 rad: reusing the old data or starting over", xlabel="new environment steps",
-       ylabel="deterministic return (new reward)")
-ax.xaxis.set_major_formatter(THOUSANDS)
-legend_or_pending(ax, bool(tilt_drawn))
-plt.tight_layout()
-plt.show()
-print("plotted:", tilt_drawn or "nothing yet")
+
+
+def plot_reuse_arms(arms: dict, env_id: str, title: str) -> list:
+    """Each arm's runs on env_id against its new steps, under the new reward; the labels of the arms drawn."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    drawn = []
+    for label, (name, offset) in arms.items():
+        run_ = plan.results(name).get(env_id)
+        if run_ is not None:
+            plot_learning_curves(ax, run_["steps"] - offset, run_["returns"],
+                                 label=f"{label}, {len(run_['seeds'])} seeds")
+            drawn.append(label)
+    ax.set(title=title, xlabel="new environment steps", ylabel="deterministic return (new reward)")
+    ax.xaxis.set_major_formatter(THOUSANDS)
+    legend_or_pending(ax, bool(drawn))
+    plt.tight_layout()
+    plt.show()
+    print("plotted:", drawn or "nothing yet")
+    return drawn
+
+
+tilt_drawn = plot_reuse_arms(tilt_arms, TILT, "Pendulum asked to hold 0.3 rad: reusing the old data or starting over")
 if len(tilt_drawn) == 3 and own_results:  # the figures the text below quotes
     tilt_medians = {label: np.median(plan.results(name)[TILT]["returns"], axis=0) for label, (name, _) in
                     tilt_arms.items()}  # per evaluation; a continuation's first is at 0 new steps, a restart's at 1k
@@ -1620,20 +1628,7 @@ down_source_steps = plan.items_of("h-relabel-down-source")[0].steps
 down_arms = {"relabel and continue": ("h-relabel-down", down_source_steps),
              "continue, stale rewards": ("h-relabel-down-stale", down_source_steps),
              "start over": ("h-relabel-down-restart", 0)}
-fig, ax = plt.subplots(figsize=(7, 3.6))
-down_drawn = []
-for label, (name, offset) in down_arms.items():
-    run_ = plan.results(name).get(DOWN)
-    if run_ is not None:
-        plot_learning_curves(ax, run_["steps"] - offset, run_["returns"], label=f"{label}, {len(run_['seeds'])} seeds")
-        down_drawn.append(label)
-ax.set(title="Pendulum asked to hang still: reusing the old data or starting over", xlabel="new environment steps",
-       ylabel="deterministic return (new reward)")
-ax.xaxis.set_major_formatter(THOUSANDS)
-legend_or_pending(ax, bool(down_drawn))
-plt.tight_layout()
-plt.show()
-print("plotted:", down_drawn or "nothing yet")
+down_drawn = plot_reuse_arms(down_arms, DOWN, "Pendulum asked to hang still: reusing the old data or starting over")
 
 # %% [markdown]
 # **Table 7.13** (above the figure) gives the declared verdicts; **Figure 7.11** the three arms over their 10k new
