@@ -1629,11 +1629,39 @@ down_arms = {"relabel and continue": ("h-relabel-down", down_source_steps),
              "continue, stale rewards": ("h-relabel-down-stale", down_source_steps),
              "start over": ("h-relabel-down-restart", 0)}
 down_drawn = plot_reuse_arms(down_arms, DOWN, "Pendulum asked to hang still: reusing the old data or starting over")
+if len(down_drawn) == 3 and own_results and all(r.complete for r in down_readings):  # the figures the text quotes
+    down_runs = {label: plan.results(name)[DOWN] for label, (name, _) in down_arms.items()}
+    down_medians = {label: np.median(run_["returns"], axis=0) for label, run_ in down_runs.items()}
+    relabelled, stale_, fresh = (down_medians[k] for k in down_arms)  # continuations from 0 new steps, restart from 1k
+    finals = {label: run_["returns"][:, -1] for label, run_ in down_runs.items()}
+    beats_stale, beats_fresh = (r.comparison for r in down_readings)
+    stale_gap, fresh_gap = (c.difference[DOWN] for c in (beats_stale, beats_fresh))  # IQM(relabel) - IQM(other)
+    assert beats_stale.p < 1e-5 and round(stale_gap, -1) == 1090  # "p = 5.4e-6", "about 1,090"
+    assert finals["relabel and continue"].min() > finals["continue, stale rewards"].max()  # "every relabelled seed"
+    assert round(beats_fresh.p, 2) == 0.84 and round(fresh_gap) == -5  # "p = 0.84", "IQM difference -5"
+    assert [round(float(np.median(f))) for f in finals.values()] == [-74, -1163, -70]  # the three final medians
+    assert round(relabelled[0], -1) == -1800 and (relabelled[:4] < -1600).all()  # "for 3k new steps"
+    assert relabelled[4] > -400 and relabelled[6] > -50  # "-363 at 4k, -49 at 6k"
+    assert (fresh[:5] > relabelled[1:6]).all() and fresh[0] > -400  # "ahead from 1k to 5k", "-360 at 1k"
+    assert stale_.max() < -970  # "never above -980"
 
 # %% [markdown]
 # **Table 7.13** (above the figure) gives the declared verdicts; **Figure 7.11** the three arms over their 10k new
-# steps under the new reward (mean, and the band from the worst seed to the best). The runs are in the queue; until
-# they finish, both tests read pending.
+# steps under the new reward (mean, and the band from the worst seed to the best).
+#
+# **Relabelling beats the stale rewards, decisively. It does not beat starting over.** At 10k new steps the relabelled
+# continuations' median return is -74, the stale ones' -1,163: every relabelled seed ends above every stale one
+# (`relabel-down-above-stale`, $p = 5.4 \times 10^{-6}$, IQM difference 1,090 [903, 1,249]). Starting over ends at
+# -70, level with relabelling (`relabel-down-above-restart`, $p = 0.84$, IQM difference -5 [-18, 8]). This time the
+# arms learned the new task, so the tests answer the question: the right rewards make old data usable, and here they
+# buy nothing over fresh data.
+#
+# Figure 7.11 shows the path. At 0 new steps the old policy swings the pole up and loses about 1,800 under $r''$.
+# The relabelled continuations stay there for 3k new steps, then learn to hang within 3k more (median -363 at 4k, -49
+# at 6k). Starting over is ahead from 1k to 5k new steps; at 1k its median is already -360. The trained agent had
+# something to unlearn: a critic fitted to the old reward and a policy that swings up. The stale continuations keep
+# the old rewards and never unlearn it; their median never rises above -980. (This reading of the curves was not
+# declared.)
 #
 # ## 6. Robustness without more learning
 #
@@ -1754,18 +1782,19 @@ display(kept_share_table(robustness_reading))
 #   side, plain delayed SAC ended below undelayed SAC and the history runs above both. **The history also helps with
 #   no delay at all**: on ten fresh seeds a side, Hopper's median return at 100k was 1,857 with it and 876 without,
 #   decided by the test declared before those runs (`history-above-plain`, one-sided $p = 0.0014$).
-# * **Relabelling is exact; whether reuse pays is still unmeasured.** Stored transitions get, bit for bit, the reward
-#   the new task pays. But twice (Hopper at 1 m/s, Pendulum at 0.3 rad) no arm learned the new task in its budget,
-#   and on Pendulum both declared tests are not decided (`relabel-above-restart`, `relabel-above-stale`). What helped
-#   early there was keeping the trained agent, relabelled or not. Before testing reuse, check that the old policy does
-#   clearly worse on the new task, and that SAC's entropy does not price the new behaviour out.
+# * **Relabelling is exact and makes old data usable; it did not beat starting over.** Stored transitions get, bit for
+#   bit, the reward the new task pays. Twice (Hopper at 1 m/s, Pendulum at 0.3 rad) no arm learned the new task in
+#   its budget, and no test decided. Asked to hang the pole still, the arms did learn: relabelled continuations beat
+#   stale ones by an IQM of about 1,090 (`relabel-down-above-stale`, $p = 5.4 \times 10^{-6}$), but ended level with
+#   starting over (`relabel-down-above-restart`, $p = 0.84$), which was ahead early. A trained agent whose old
+#   behaviour is wrong for the new task has something to unlearn.
 #
 # The cell below checks that these bullets claim no decision that a declared comparison has not made.
 
 # %%
 STATED = {"history-above-plain": "decided", "relabel-above-restart": "not decided",
-          "relabel-above-stale": "not decided", "relabel-down-above-stale": "pending",
-          "relabel-down-above-restart": "pending", "sac-keeps-more-under-perturbation": "pending"}  # what the bullets above say of each declared comparison
+          "relabel-above-stale": "not decided", "relabel-down-above-stale": "decided",
+          "relabel-down-above-restart": "not decided", "sac-keeps-more-under-perturbation": "pending"}  # what the bullets above say of each declared comparison
 assert set(STATED) == {name for name, h in plan.hypotheses.items() if h.chapter == 7}  # every one of this chapter's
 readings = {name: read_hypothesis(plan, name) for name in STATED}
 for name, stated in STATED.items():
@@ -2155,7 +2184,10 @@ print("plotted:", drawn)
 # `relabel-down-above-stale` was expected to decide, and `relabel-down-above-restart` is the sources' direction, which
 # the pilot did not show; both were declared in `book/runs.toml` before any run of seeds 20-29. The restart's
 # `eval_step_offset = 10_000` seeds its evaluation at step k as a continuation's at 10,000 + k, so every comparison
-# of this design is paired by start state.
+# of this design is paired by start state. Its 40 runs trained in one session on a 2-core AMD EPYC, each continuation
+# from its source's checkpoint on that machine, the sources and restarts packed several to a job: 0.8 core-hours in
+# all, by their metadata. Figure 7.11's readings of the curves (how long relabelling stayed at the old policy's
+# return, when starting over led) were made after the runs and are not tests.
 
 # %%
 restart_config = SACConfig.from_dict(plan.experiments["ch07-relabel-restart"].get("config", {}))
