@@ -1469,15 +1469,16 @@ if len(tilt_drawn) == 3 and own_results:  # the figures the text below quotes
 # pole upright. The two continuations overlap: blue lies under orange. Their shared wiggles come from the start
 # states, which each evaluation step draws anew.
 #
-# **Neither test decides** (Table 7.10: $p = 0.16$ and $0.36$). Figure 7.10 suggests why. Starting over ends where
-# the continuations began. The policy trained to hold the pole upright already earns a median of -138 under the new
-# reward, and starting over reaches that only at its last evaluation. Before then both continuations are far ahead.
+# **Neither test decides** (Table 7.10: $p = 0.16$ and $0.36$). Figure 7.10 suggests why. The policy trained to hold
+# the pole upright already earns a median of -138 under the new reward, and starting over reaches that only at its
+# last evaluation. Before then both continuations are far ahead. (Until 5k new steps starting over is in its random
+# phase and has made no update: equal steps are not equal updates.)
 # That head start comes from keeping the trained agent, not from relabelling: the stale continuation has it too. (This
 # reading of the curves was not declared.)
 #
-# Relabelling did change the stored rewards: by 0.95 a transition on average. Away from the wrap,
-# $r' - r = 0.6\,\theta - 0.09$, so most of that change falls in the swing-up, at large angles, where both rewards
-# ask for the same thing. Near upright, where the two tasks differ, the change is about 0.1 a step.
+# Relabelling did change the stored rewards: the mean $|r' - r|$ is 0.95 a transition. Except near the bottom,
+# where $\operatorname{wrap}(\theta - 0.3)$ jumps, $r' - r = 0.6\,\theta - 0.09$, so most of that change falls in the
+# swing-up, at large angles, where both rewards ask for the same thing. Near upright, where the two tasks differ, the change is about 0.1 a step.
 #
 # So did any arm learn the new task? The return is a weak probe. Holding 0.3 rad instead of upright earns about 18
 # more in a 200-step episode that starts at the target, less after a swing-up. The angle is direct: Table 7.11 shows
@@ -1602,24 +1603,33 @@ if own_results:
 #
 # $$ r'' = -\big(\operatorname{wrap}(\theta - \pi)^2 + 0.1\,\dot\theta^2 + 0.001\,a^2\big). $$
 #
-# It meets the three conditions. The old policy is now the worst one: it holds the pole upright, which costs
-# $\pi^2 \approx 9.9$ a step, the most the angle term can charge. Hanging still needs no torque, so SAC's entropy has
-# nothing to price out. And the return is a direct measure here: a policy that swings up loses hundreds where one that
-# hangs still loses tens.
+# It meets the three conditions above. First, the old policy does far worse on the new task. It holds the pole
+# upright, where the angle term charges $\pi^2 \approx 9.9$ a step, its most: a whole episode upright costs
+# $200\pi^2 \approx 1{,}974$. Second, holding the new target needs no torque, so the squash's entropy charge of
+# Table 7.12 is zero there. (Getting there does take torque: Pendulum has no friction, so a swinging pole must be
+# braked.) Third, the return now measures the behaviour. The old behaviour and the new one differ by well over a
+# thousand an episode, against about 18 for the 0.3 rad target.
 #
-# The same three arms run on ten fresh seeds, 10k new steps each. One flaw of the second design is fixed: starting
-# over is now evaluated from the continuations' start states (`eval_step_offset` in the run plan), so at each count of
-# new steps all three arms face the same episodes. The two comparisons were declared before the runs, after a
-# two-seed pilot (Reproducibility notes): **`relabel-down-above-stale`** and **`relabel-down-above-restart`**, read at
-# 10k new steps as before.
+# The same three arms run on ten fresh seeds, 10k new steps each. One flaw of the second design is fixed. A run's
+# evaluation episodes start from states drawn from its seed and its step count, so a continuation at its step
+# 10,000 + k and a restart at step k met different episodes. Now the restart draws its start states as if it were at
+# step 10,000 + k (`eval_step_offset = 10_000` in the run plan). At each count of new steps all three arms face the
+# same episodes. The two comparisons were declared before the runs, after a two-seed pilot (Reproducibility notes):
+# **`relabel-down-above-stale`** and **`relabel-down-above-restart`**, read at 10k new steps as before.
 
 # %%
 DOWN = "softac/Pendulum-down-v0"
 down_reward = relabel.reward_of(DOWN)
-assert down_reward.target_angle == math.pi and down_reward.ctrl_cost_weight == tilt_reward.ctrl_cost_weight
+assert (down_reward.target_angle, down_reward.velocity_weight, down_reward.ctrl_cost_weight) == (math.pi, 0.1, 0.001)
 upright, bottom = np.array([[1.0, 0.0, 0.0]]), np.array([[-1.0, 0.0, 0.0]])  # (cos theta, sin theta, thetadot)
 still = np.zeros((1, 1))
 assert math.isclose(-down_reward(upright, still, None, {})[0], math.pi ** 2) and down_reward(bottom, still, None, {})[0] == 0
+just_past_bottom = np.array([[-1.0, -1e-3, 0.0]])  # theta = -pi + 0.001: unwrapped, theta - pi would cost 4 pi^2
+assert -down_reward(just_past_bottom, still, None, {})[0] < 1e-5  # the wrap: pi and -pi are the same angle
+angles = np.linspace(-math.pi, math.pi, 10_001)
+at_rest = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
+assert math.isclose(-down_reward(at_rest, np.zeros((len(angles), 1)), None, {}).min(), math.pi ** 2,
+                    rel_tol=1e-6)  # "pi^2, its most": the angle term's largest charge is upright
 print(f"r'' a step: {down_reward(upright, still, None, {})[0]:.2f} held upright, {down_reward(bottom, still, None, {})[0]:.0f}"
       " hanging still")
 down_readings = [read_hypothesis(plan, name) for name in ("relabel-down-above-stale", "relabel-down-above-restart")]
@@ -1636,32 +1646,62 @@ if len(down_drawn) == 3 and own_results and all(r.complete for r in down_reading
     finals = {label: run_["returns"][:, -1] for label, run_ in down_runs.items()}
     beats_stale, beats_fresh = (r.comparison for r in down_readings)
     stale_gap, fresh_gap = (c.difference[DOWN] for c in (beats_stale, beats_fresh))  # IQM(relabel) - IQM(other)
-    assert beats_stale.p < 1e-5 and round(stale_gap, -1) == 1090  # "p = 5.4e-6", "about 1,090"
+    stale_interval, fresh_interval = ([round(x) for x in c.difference_interval[DOWN]] for c in (beats_stale, beats_fresh))
     assert finals["relabel and continue"].min() > finals["continue, stale rewards"].max()  # "every relabelled seed"
-    assert round(beats_fresh.p, 2) == 0.84 and round(fresh_gap) == -5  # "p = 0.84", "IQM difference -5"
+    assert math.isclose(beats_stale.p, 1 / math.comb(20, 10), rel_tol=0.01)  # "the smallest p ten a side can give"
+    assert round(stale_gap) == 1090 and stale_interval == [903, 1249]  # "1,090 [903, 1,249]"
+    assert round(beats_fresh.p, 2) == 0.84 and round(fresh_gap) == -5 and fresh_interval == [-18, 8]
     assert [round(float(np.median(f))) for f in finals.values()] == [-74, -1163, -70]  # the three final medians
-    assert round(relabelled[0], -1) == -1800 and (relabelled[:4] < -1600).all()  # "for 3k new steps"
-    assert relabelled[4] > -400 and relabelled[6] > -50  # "-363 at 4k, -49 at 6k"
-    assert (fresh[:5] > relabelled[1:6]).all() and fresh[0] > -400  # "ahead from 1k to 5k", "-360 at 1k"
-    assert stale_.max() < -970  # "never above -980"
+    # the paired look (not declared): the same seed's restart and relabelled run, on the same start states
+    restart_lead = finals["start over"] - finals["relabel and continue"]
+    assert down_runs["start over"]["seeds"] == down_runs["relabel and continue"]["seeds"]
+    assert (restart_lead > 0).sum() == 8 and round(float(restart_lead.mean()), 1) == 4.9  # "8 of 10", "4.9"
+    assert round(stats.wilcoxon(restart_lead).pvalue, 3) == 0.027  # "two-sided p = 0.027"
+    assert round(float(np.corrcoef(finals["start over"], finals["relabel and continue"])[0, 1]), 2) == 0.94  # notes
+    assert round(relabelled[0]) == -1795 and (relabelled[:4] < -1600).all()  # "about 1,800", "for 3k new steps"
+    assert [round(relabelled[i]) for i in (4, 6)] == [-363, -49]  # "-363 at 4k, -49 at 6k"
+    restart_alpha = [[float(row["alpha"]) for row in csv.DictReader((plan.results_root / f"{item.run.key}.csv").open())]
+                     for item in plan.items_of("h-relabel-down-restart")]
+    assert all(alphas[:5] == [1.0] * 5 and alphas[5] < 1.0 for alphas in restart_alpha)  # "no update before 5k"
+    assert round(fresh[0]) == -360 and (fresh[:5] > -500).all() and round(fresh[5]) == -63  # "-360", "-63 at 6k"
+    ahead = fresh > relabelled[1:]  # at 1k, ..., 10k new steps
+    assert list(np.flatnonzero(~ahead) + 1) == [6, 7]  # "ahead at every evaluation but 6k and 7k"
+    assert round(stale_.max()) == -978 and round(finals["continue, stale rewards"].max()) == -772  # "-978", "-772"
 
 # %% [markdown]
-# **Table 7.13** (above the figure) gives the declared verdicts; **Figure 7.11** the three arms over their 10k new
-# steps under the new reward (mean, and the band from the worst seed to the best).
+# **Table 7.13.** The declared reuse comparisons on Pendulum asked to hang still, 10k new steps, ten fresh seeds an
+# arm (a continuation's step 20,000 is its 10,000th new step). Each p is the one-sided rank test on the final returns
+# (chapter 5); the difference is of interquartile means (IQM), with its 95% bootstrap interval.
 #
-# **Relabelling beats the stale rewards, decisively. It does not beat starting over.** At 10k new steps the relabelled
-# continuations' median return is -74, the stale ones' -1,163: every relabelled seed ends above every stale one
-# (`relabel-down-above-stale`, $p = 5.4 \times 10^{-6}$, IQM difference 1,090 [903, 1,249]). Starting over ends at
-# -70, level with relabelling (`relabel-down-above-restart`, $p = 0.84$, IQM difference -5 [-18, 8]). This time the
-# arms learned the new task, so the tests answer the question: the right rewards make old data usable, and here they
-# buy nothing over fresh data.
+# **Figure 7.11.** The three arms over their 10k new steps, evaluated under the new reward on the same start states:
+# the mean over seeds, and the band from the worst seed to the best. The numbers in the text are medians. At 0 new
+# steps a continuation is its source's policy; starting over's first evaluation is at 1k.
 #
-# Figure 7.11 shows the path. At 0 new steps the old policy swings the pole up and loses about 1,800 under $r''$.
-# The relabelled continuations stay there for 3k new steps, then learn to hang within 3k more (median -363 at 4k, -49
-# at 6k). Starting over is ahead from 1k to 5k new steps; at 1k its median is already -360. The trained agent had
-# something to unlearn: a critic fitted to the old reward and a policy that swings up. The stale continuations keep
-# the old rewards and never unlearn it; their median never rises above -980. (This reading of the curves was not
-# declared.)
+# **Relabelling beats the stale rewards, decisively.** At 10k new steps the relabelled continuations' median return is
+# -74 and the stale continuations' -1,163. Every relabelled seed ends above every stale one: $p = 5.4 \times 10^{-6}$
+# is the smallest p ten seeds a side can give (`relabel-down-above-stale`; IQM difference 1,090 [903, 1,249]). The
+# design invited this result. Turning the task upside down makes the stale rewards as wrong as they can be; on the
+# 0.3 rad task the same comparison did not decide.
+#
+# **Relabelling and continuing is no better than starting over.** Starting over ends at -70
+# (`relabel-down-above-restart`, $p = 0.84$; IQM difference -5 [-18, 8]). The two arms share seeds and start states,
+# and a paired look, not declared, leans the other way: starting over ends ahead on 8 of 10 seeds, by 4.9 on average
+# (Wilcoxon signed-rank, two-sided $p = 0.027$).
+#
+# Figure 7.11 shows the path. At 0 new steps the old policy swings the pole up and loses about 1,800 under $r''$. The
+# relabelled continuations train from their first new step, yet stay near that return for 3k steps; then they learn to
+# hang within 3k more (median -363 at 4k, -49 at 6k). Starting over does no update for its first 5k steps: they are
+# its random phase. So its early lead, -360 at 1k, is an untrained actor's. An actor that barely pushes already loses
+# about 1,400 less than one that swings up. After its first thousand updates, at 6k, starting over is at -63, and it
+# is ahead at every evaluation but 6k and 7k. The stale continuations' 10k old transitions keep the old rewards
+# (their new ones get $r''$), and they unlearn the swing-up only in part: their median is at best -978, their best
+# seed ends at -772.
+#
+# Why was the trained agent slower than a fresh one? This was not tested. A critic and a policy fitted to the old
+# task, a temperature already down to 0.32 (starting over begins at 1.0), and a buffer full of swing-up states all fit
+# the curves. The comparison also mixes the agent with the data. Both arms hold the same 5k random transitions (the
+# source's first 5k steps, drawn with the same seed); the continuation adds a trained agent and 5k swing-up
+# transitions. A fresh agent on the relabelled buffer would separate the two, and was not run.
 #
 # ## 6. Robustness without more learning
 #
@@ -1782,12 +1822,12 @@ display(kept_share_table(robustness_reading))
 #   side, plain delayed SAC ended below undelayed SAC and the history runs above both. **The history also helps with
 #   no delay at all**: on ten fresh seeds a side, Hopper's median return at 100k was 1,857 with it and 876 without,
 #   decided by the test declared before those runs (`history-above-plain`, one-sided $p = 0.0014$).
-# * **Relabelling is exact and makes old data usable; it did not beat starting over.** Stored transitions get, bit for
-#   bit, the reward the new task pays. Twice (Hopper at 1 m/s, Pendulum at 0.3 rad) no arm learned the new task in
-#   its budget, and no test decided. Asked to hang the pole still, the arms did learn: relabelled continuations beat
-#   stale ones by an IQM of about 1,090 (`relabel-down-above-stale`, $p = 5.4 \times 10^{-6}$), but ended level with
-#   starting over (`relabel-down-above-restart`, $p = 0.84$), which was ahead early. A trained agent whose old
-#   behaviour is wrong for the new task has something to unlearn.
+# * **Relabelling is exact and removes the harm of stale rewards; it did not beat starting over.** Stored transitions
+#   get, bit for bit, the reward the new task pays. Twice (Hopper at 1 m/s, Pendulum at 0.3 rad) no arm learned the
+#   new task in its budget, and no comparison decided. Asked to hang the pole still, the arms did learn. Relabelled
+#   continuations beat stale ones, every seed above every seed (`relabel-down-above-stale`, $p = 5.4 \times 10^{-6}$),
+#   but ended no better than starting over (`relabel-down-above-restart`, $p = 0.84$). The trained agent took about
+#   4k to 6k updates to unlearn its swing-up; a fresh agent learned to hang in about one thousand (not declared).
 #
 # The cell below checks that these bullets claim no decision that a declared comparison has not made.
 
@@ -2181,13 +2221,21 @@ print("plotted:", drawn)
 # (`ctrl_cost_weight` 0.25) changed the old policy's return by about 20, and no arm moved from it in 10k new steps:
 # the swing-up spends little torque. Hanging still separated the arms: after 10k new steps, relabel and continue ended
 # at -46 and -48, the stale continuation at -1,315 and -1,589, starting over at -40 and -43. So
-# `relabel-down-above-stale` was expected to decide, and `relabel-down-above-restart` is the sources' direction, which
-# the pilot did not show; both were declared in `book/runs.toml` before any run of seeds 20-29. The restart's
-# `eval_step_offset = 10_000` seeds its evaluation at step k as a continuation's at 10,000 + k, so every comparison
-# of this design is paired by start state. Its 40 runs trained in one session on a 2-core AMD EPYC, each continuation
-# from its source's checkpoint on that machine, the sources and restarts packed several to a job: 0.8 core-hours in
-# all, by their metadata. Figure 7.11's readings of the curves (how long relabelling stayed at the old policy's
-# return, when starting over led) were made after the runs and are not tests.
+# `relabel-down-above-stale` was expected to decide, and `relabel-down-above-restart` is the direction the book's
+# sources expect, which the pilot did not show; both were declared in `book/runs.toml` before any run of seeds 20-29.
+# (The plan's comment above these experiments first said the pilot chose among three designs; it tried the two
+# above, and the comment now says so.) The restart's `eval_step_offset = 10_000` seeds its evaluation at step k as a
+# continuation's at 10,000 + k, so the three arms meet the same evaluation episodes. The declared tests do not use
+# that pairing: they compare the arms' final returns as two unpaired groups of ten, which is valid, and conservative
+# when paired scores correlate. Here the restart's and the relabelled run's finals correlate across seeds at
+# $r = 0.94$, which is why the paired look in the main text sees a lead of 4.9 that the unpaired interval, [-18, 8],
+# cannot. The arms share more than start states. A run's random phase draws its actions and its episodes from its
+# seed alone, and the two environments differ only in the reward, so the restart's first 5k transitions are its
+# source's (a replay of seeds 20 and 27 outside the book matched bit for bit). The 40 runs trained in one session on
+# a 2-core AMD EPYC, each continuation from its source's checkpoint on that machine, the sources and restarts packed
+# several to a job: 0.8 core-hours in all, by their metadata. Figure 7.11's readings of the curves (how long
+# relabelling stayed at the old policy's return, when starting over led, the updates each took) were made after the
+# runs and are not tests.
 
 # %%
 restart_config = SACConfig.from_dict(plan.experiments["ch07-relabel-restart"].get("config", {}))
