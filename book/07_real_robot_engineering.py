@@ -1373,7 +1373,7 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # The first experiment asked Hopper, after 50k steps of running flat out, to run at 1 m/s for 30k new steps, in three
 # arms: relabel and continue, continue with the stale rewards, and start over. **No arm learned the new task, so reuse
 # had nothing to show.** Every run ended below 200, far below the roughly 1,000 that holding 1 m/s for a whole episode
-# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.15, Figure 7.13).
+# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.15, Figure 7.14).
 #
 # ### A second design: Pendulum asked to hold 0.3 rad
 #
@@ -1798,10 +1798,59 @@ else:
 # %%
 robustness_reading = read_hypothesis(plan, "sac-keeps-more-under-perturbation")
 display(kept_share_table(robustness_reading))
+cheetah_sweep_path = Path(plan.results_root) / robustness_reading.hypothesis.sweep  # benchmarks/robustness.py
+cheetah_sweep = perturb.read_sweep(cheetah_sweep_path) if cheetah_sweep_path.exists() else {}
+if {"sac", "td3"} <= set(cheetah_sweep):
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), sharey=True)
+    for ax, kind in zip(axes, ("push", "friction", "mass")):
+        for learner, color in (("sac", "C0"), ("td3", "C1")):
+            curves = cheetah_sweep[learner][kind]
+            for i, shares in enumerate(curves.kept()):  # one line per actor
+                ax.plot(curves.sizes, shares, "o-", color=color, lw=1, ms=3, label=learner.upper() if i == 0 else None)
+        ax.axhline(1.0, color="k", lw=0.6, ls=":")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
+        ax.xaxis.label.set_size(7)
+    axes[0].set_ylabel("share of its nominal return")
+    axes[0].legend(fontsize=7)
+    plt.tight_layout()
+    plt.show()
+else:
+    print(f"{cheetah_sweep_path} holds no sweep of both learners yet: Figure 7.13 is not drawn")
+if own_results and robustness_reading.comparison is not None:  # the figures the text below quotes
+    shares_of = {kind: {side: np.array([sides[i][s] for s in sorted(sides[i])])
+                        for i, side in enumerate(("SAC", "TD3"))} for kind, sides in robustness_reading.scores.items()}
+    kept_median = {kind: {side: float(np.median(v)) for side, v in sides.items()} for kind, sides in shares_of.items()}
+    robust = robustness_reading.comparison
+    assert not robustness_reading.decided and round(robust.p, 2) == 0.25  # "not decided, p = 0.25"
+    assert round(robust.probability, 2) == 0.63 and [round(x, 2) for x in robust.probability_interval] == [0.37, 0.89]
+    assert [round(kept_median["push"][side], 2) for side in ("SAC", "TD3")] == [0.65, 0.84]  # the push's medians
+    assert [round(kept_median["friction"][side], 2) for side in ("SAC", "TD3")] == [0.62, 0.16]
+    assert all((v < 0).all() for v in shares_of["mass"].values())  # "every actor below zero at eight times its mass"
+    nominal = {learner: cheetah_sweep[learner]["push"].returns[:, 0] for learner in ("sac", "td3")}
+    assert [round(float(v.min())) for v in nominal.values()] == [6397, 5729]  # "5,729 to 8,768"
+    assert round(float(nominal["sac"].max())) == 8768
+    friction = {learner: cheetah_sweep[learner]["friction"] for learner in ("sac", "td3")}
+    ordered = [friction["sac"].returns[:, i].min() > friction["td3"].returns[:, i].max()
+               for i in range(len(friction["sac"].sizes))]
+    assert [float(size) for size, o in zip(friction["sac"].sizes, ordered) if o] == [0.9, 0.95]  # "at 90% and 95%"
+    td3_final = plan.results("h-td3-halfcheetah-300k")[CHEETAH]["returns"][:, -1]
+    assert [round(float(v)) for v in td3_final] == [6918, 5763, 7597]  # the notes' final evaluations
 
 # %% [markdown]
 # **Table 7.14.** The declared robustness comparison on HalfCheetah-v5 at 300k steps: each learner's actors' shares of
 # their own nominal return at each perturbation's largest size, three actors a side.
+#
+# **Figure 7.13.** Every actor of both learners at every size, ten episodes each (`benchmarks/robustness.py`): its
+# return as a share of its own nominal return. Mass's sizes run from half the mass (-0.5) to eight times (7).
+#
+# **SAC's actors did not keep more: the test is not decided** ($p = 0.25$; mean probability of improvement 0.63
+# [0.37, 0.89]). Both learners hold the nominal task: their actors earn 5,729 to 8,768, and HalfCheetah never ends an
+# episode early. Under the largest push TD3's actors kept more (median shares 0.84 and 0.65; the table gives means).
+# Under the largest friction cut SAC's kept more (0.62 against 0.16). At eight times the mass every actor of both
+# learners ended below zero, so that size compares two failures. With three actors a side only one arrangement of the
+# six could decide, and these are far from it. One pattern was not declared: at 90% and 95% less friction every SAC
+# actor's return is above every TD3 actor's, though not every share.
 #
 # ## What we learned
 #
@@ -1817,7 +1866,8 @@ display(kept_share_table(robustness_reading))
 #   no torch and no pickle, and equals the agent's action up to float32 rounding. On this book's computer it runs
 #   about 18 times faster than SB3's `predict`, its p99 far inside 8 ms. Chapter 5's HalfCheetah actors keep at least a
 #   third of their return under the largest push and friction cut, and about nothing at four times their mass.
-#   Whether SAC is more robust than TD3 is the declared test `sac-keeps-more-under-perturbation`, pending.
+#   Against TD3's actors trained as long, SAC's did not keep more (`sac-keeps-more-under-perturbation`, not decided,
+#   $p = 0.25$): TD3's kept more under the largest push, SAC's under the friction cut.
 # * **A one-step delay breaks the Markov property; a 4-step history holds the pending command.** With three runs a
 #   side, plain delayed SAC ended below undelayed SAC and the history runs above both. **The history also helps with
 #   no delay at all**: on ten fresh seeds a side, Hopper's median return at 100k was 1,857 with it and 876 without,
@@ -1834,7 +1884,8 @@ display(kept_share_table(robustness_reading))
 # %%
 STATED = {"history-above-plain": "decided", "relabel-above-restart": "not decided",
           "relabel-above-stale": "not decided", "relabel-down-above-stale": "decided",
-          "relabel-down-above-restart": "not decided", "sac-keeps-more-under-perturbation": "pending"}  # what the bullets above say of each declared comparison
+          "relabel-down-above-restart": "not decided",
+          "sac-keeps-more-under-perturbation": "not decided"}  # what the bullets above say of each declared comparison
 assert set(STATED) == {name for name, h in plan.hypotheses.items() if h.chapter == 7}  # every one of this chapter's
 readings = {name: read_hypothesis(plan, name) for name in STATED}
 for name, stated in STATED.items():
@@ -2131,7 +2182,7 @@ if follow_up_done:
 #
 # **The first design's runs.** Hopper, after 50k steps of running flat out, was asked to run at 1 m/s for 30k new
 # steps in three arms: relabel and continue, continue with the stale rewards, and start over. No arm learned the new
-# task (Table 7.15, Figure 7.13).
+# task (Table 7.15, Figure 7.14).
 
 # %%
 reuse_names = ("ch07-relabel-source", "ch07-relabel", "ch07-relabel-stale", "ch07-relabel-restart")
@@ -2181,7 +2232,7 @@ plt.show()
 print("plotted:", drawn)
 
 # %% [markdown]
-# **Figure 7.13.** The three arms on Hopper at 1 m/s over 30k new steps. All stay far below the roughly 1,000 that
+# **Figure 7.14.** The three arms on Hopper at 1 m/s over 30k new steps. All stay far below the roughly 1,000 that
 # holding the speed would earn.
 #
 # **What holding 1 m/s earns.** Holding 1 m/s for a whole episode earns about 1,000: no speed penalty, and a healthy
@@ -2398,7 +2449,7 @@ else:
           f"comparison is not made")
 
 # %% [markdown]
-# **Figure 7.14.** The Ant sweep: SAC (chapter 5's actors, 100k steps) against TD3 (its authors' current settings,
+# **Figure 7.15.** The Ant sweep: SAC (chapter 5's actors, 100k steps) against TD3 (its authors' current settings,
 # 100k steps) under each perturbation, every size, ten episodes each.
 #
 # ### 6. Robustness: the declared HalfCheetah test
@@ -2408,8 +2459,14 @@ else:
 #
 # **How it is tested.** `sac-keeps-more-under-perturbation` is tested on the mean probability of improvement over the
 # three perturbations (not on all three at once), relabelling the same six actors jointly across them, so its smallest
-# p is $1/\binom{6}{3} = 1/20$. It reads its sweep, `book/results/robustness/halfcheetah.csv`, once that file is
-# committed.
+# p is $1/\binom{6}{3} = 1/20$. It reads its sweep, `book/results/robustness/halfcheetah.csv`, written in one
+# invocation on a 2-core AMD EPYC once TD3's third run had finished (about 13 s an actor):
+# `OMP_NUM_THREADS=1 MUJOCO_GL=egl python benchmarks/robustness.py --env HalfCheetah-v5
+# book/results/mujoco/HalfCheetah-v5_seed*_actor.pt book/results/ch07_td3_halfcheetah/HalfCheetah-v5_seed*_actor.pt
+# --perturbations push friction mass --episodes 10 --csv book/results/robustness/halfcheetah.csv
+# --png book/results/robustness/halfcheetah.png`. The TD3 runs (`h-td3-halfcheetah-300k`, seeds 0-2) took about
+# 0.8-1.0 core-hours each by their metadata; their final evaluations were 6,918, 5,763 and 7,597, against SAC's 6,391,
+# 7,004 and 8,734.
 #
 # `sac-keeps-more-under-perturbation` was declared on 2026-12-23 (c592a66) without a push size. HalfCheetah's sizes,
 # the largest push of 400 N included, were set just after (25acbb9), when the SAC arm's actors (`ch05-robots-300k`)

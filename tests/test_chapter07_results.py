@@ -104,14 +104,16 @@ def test_the_difference_interval_resamples_each_side_and_needs_two_seeds():
 
 
 def _kept_share_sweep(plan, sac_shares, td3_shares):
-    """A made-up robustness sweep (benchmarks/robustness.py's columns that the reading uses) on HalfCheetah: each
-    actor's nominal return 1,000 and, at each perturbation's largest size, its share of it."""
-    lines = ["actor,algo,perturbation,size,return_mean"]
+    """A made-up robustness sweep in benchmarks/robustness.py's columns on HalfCheetah: each actor's nominal return
+    1,000 and, at each perturbation's largest size, its share of it (one episode each, none ended early)."""
+    lines = ["actor,algo,perturbation,size,return_mean,return_std,x_final_mean,length_mean,terminated,"
+             "terminated_high,episodes,returns"]
     for algo, folder, shares in (("sac", "mujoco", sac_shares), ("td3", "ch07_td3_halfcheetah", td3_shares)):
         for seed, share in enumerate(shares):
             actor = f"book/results/{folder}/HalfCheetah-v5_seed{seed}_actor.pt"
             for kind in ("push", "friction", "mass"):
-                lines += [f"{actor},{algo},{kind},0.0,1000", f"{actor},{algo},{kind},9.0,{1000 * share}"]
+                for size, value in ((0.0, 1000.0), (9.0, 1000.0 * share)):
+                    lines.append(f"{actor},{algo},{kind},{size},{value},0,{value / 20},1000,0,0,1,{value:.2f}")
     path = plan.results_root / "robustness" / "halfcheetah.csv"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
@@ -214,9 +216,11 @@ def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(chapt
         in text  # nor the reference (ch06-twin-q)
     assert "ch06-twin-q: not run yet" in text and " v 3 |" not in text  # nothing compared
     assert "the rule fixed before the follow-up's runs waits for" in text
-    assert "sac-keeps-more-under-perturbation: pending, as the bullets say, 0 and 0 of the" in text
-    for name in ("history-above-plain", "relabel-above-restart", "relabel-above-stale"):  # the bullets give verdicts
+    for name in ("history-above-plain", "relabel-above-restart", "relabel-above-stale", "relabel-down-above-stale",
+                 "relabel-down-above-restart"):  # the bullets give verdicts
         assert f"note: {name} is pending on these results (0 and 0 of the 10" in text
+    assert "note: sac-keeps-more-under-perturbation is pending on these results (0 and 0 of the 9" in text
+    assert "holds no sweep of both learners yet: Figure 7.13 is not drawn" in text
     assert "the settled angles are not measured on these results" in text
     assert "not the book's own results: the findings above are not checked" in text
 
@@ -226,11 +230,12 @@ def test_a_declared_comparison_read_against_what_the_bullets_say_of_it(chapter, 
         publish(plan, "h-history4-hopper", seed, BUDGET, 2000.0 + 10 * seed)
         publish(plan, "h-plain-hopper-fresh", seed, BUDGET, 500.0 + 10 * seed)
     root = _results_with_chapter5(plan)
-    _kept_share_sweep(plan, [0.8, 0.85, 0.9], [0.4, 0.5, 0.6])  # a comparison the bullets call pending, complete
+    _kept_share_sweep(plan, [0.8, 0.85, 0.9], [0.4, 0.5, 0.6])  # decided here; the bullets say "not decided"
     text = chapter(root)
     assert "history-above-plain: decided, as the bullets say, p = " in text
-    assert ("sac-keeps-more-under-perturbation: complete since the bullets were written (decided, p = 0.05); the "
-            "bullets still call it pending") in text  # committing a finished run does not break the book
+    assert ("note: sac-keeps-more-under-perturbation is decided on these results (9 and 9 of the 9 declared scores a "
+            "side in); the bullets call it not decided") in text  # made-up results: a note, not a failure
+    assert "Figure 7.13 is not drawn" not in text  # the sweep is in: the figure is drawn
     row = row_of(text, "| SAC, 4-step history vs SAC, plain observation |")
     assert "| 10 v 10 |" in row and "decided: p = " in row  # the verdict table shows the declared test's outcome
 
