@@ -54,6 +54,7 @@
 
 # %%
 import csv
+import itertools
 import json
 import math
 import os
@@ -1709,7 +1710,8 @@ if len(down_drawn) == 3 and own_results and all(r.complete for r in down_reading
 # absent from its training: random pushes on the torso, less friction, more mass. Each has one size parameter, and
 # size 0 is the nominal environment itself. A push is a force of $F$ newtons on the torso for 2 steps (0.1 s on
 # HalfCheetah), starting on average every 50 steps, in a random direction. HalfCheetah moves in a plane, so it is
-# pushed forward, back, up and down; it weighs about 14 kg, so its pushes are large.
+# pushed forward, back, up and down. It weighs about 14 kg, so its pushes are scaled up to 50-400 N: the largest,
+# 400 N for 0.1 s, changes its speed by about 2.9 m/s.
 
 # %%
 print(f"{'perturbation':<12} {'HalfCheetah-v5 sizes':<32} what the size is")
@@ -1722,7 +1724,9 @@ source(perturb.RandomPush.step)
 #
 # Chapter 5's SAC actors for HalfCheetah-v5, trained for 300k steps on the nominal robot, run as `NumpyPolicy` from
 # the same initial states at every size, the pushes coming at the same times. The measure is the one the declared
-# comparison below uses: each actor's return as a share of its own nominal return.
+# comparison below uses: each actor's return as a share of its own nominal return, its mean return at size 0 from
+# the same start states. A share of 1 is unharmed, 0 earns nothing, and below 0 the control cost outweighs the
+# progress. Shares, not returns, because the actors' nominal returns differ by thousands.
 
 # %%
 CHEETAH = "HalfCheetah-v5"
@@ -1780,10 +1784,12 @@ else:
 
 # %% [markdown]
 # **Figure 7.12.** Chapter 5's HalfCheetah actors (SAC, 300k steps) under perturbations they never met in training:
-# each actor's return as a share of its own nominal return, against the perturbation's size.
+# each actor's return as a share of its own nominal return, against the perturbation's size (this cell's own
+# episodes, three a size in full mode; Figure 7.13 below reads the committed ten-episode sweep). Mass's size is the
+# mass added: 1 is twice the mass, -0.5 half of it.
 #
-# Pushes of 50 N cost these actors almost nothing. The largest push (400 N), and a floor with 1% of its friction,
-# leave them between a third and four fifths of their return. Mass hurts most: at twice the mass they keep less than
+# Pushes of 50 N cost these actors almost nothing. The largest push (400 N), and 99% less friction, leave them
+# between a third and four fifths of their return. Mass hurts most: at twice the mass they keep less than
 # two fifths, and at four and eight times the mass their return is about zero or below (full mode's figures).
 #
 # **Is SAC more robust than a learner without entropy?** The post credits the Minitaur's robustness to entropy. A
@@ -1824,33 +1830,80 @@ if own_results and robustness_reading.comparison is not None:  # the figures the
     robust = robustness_reading.comparison
     assert not robustness_reading.decided and round(robust.p, 2) == 0.25  # "not decided, p = 0.25"
     assert round(robust.probability, 2) == 0.63 and [round(x, 2) for x in robust.probability_interval] == [0.37, 0.89]
+    def improvement(a, b) -> float:  # P(A > B) over every pair, a tie counting half (chapter 5)
+        return float(np.mean([(x > y) + 0.5 * (x == y) for x in a for y in b]))
+
+    per_kind = {kind: improvement(sides["SAC"], sides["TD3"]) for kind, sides in shares_of.items()}
+    assert [round(9 * v) for v in per_kind.values()] == [3, 6, 8]  # "3 of 9", "6 of 9", "8 of 9"
+    assert math.isclose(np.mean(list(per_kind.values())), robust.probability) and robust.probability > 0.5
+    # the test by hand: every split of the six actors into two groups of three, the same split in every perturbation
+    pooled = {kind: np.concatenate([sides["SAC"], sides["TD3"]]) for kind, sides in shares_of.items()}
+    split_scores = np.array([np.mean([improvement(v[list(group)], np.delete(v, list(group))) for v in pooled.values()])
+                             for group in itertools.combinations(range(6), 3)])
+    observed = split_scores[0]  # the first split is the real one: SAC's three actors against TD3's
+    print(f"the test by hand: {np.sum(split_scores >= observed - 1e-12)} of {len(split_scores)} splits score at "
+          f"least the real one's {observed:.2f}; one scores more ({split_scores.max():.2f})")
+    assert np.sum(split_scores >= observed - 1e-12) == 5 and math.isclose(robust.p, 5 / 20)  # "5 of the 20"
+    assert np.sum(split_scores > observed + 1e-12) == 1  # "one split scores higher"
     assert [round(kept_median["push"][side], 2) for side in ("SAC", "TD3")] == [0.65, 0.84]  # the push's medians
     assert [round(kept_median["friction"][side], 2) for side in ("SAC", "TD3")] == [0.62, 0.16]
+    assert round(shares_of["friction"]["TD3"].max(), 2) == 0.89 and shares_of["friction"]["TD3"].argmax() == 1
     assert all((v < 0).all() for v in shares_of["mass"].values())  # "every actor below zero at eight times its mass"
-    nominal = {learner: cheetah_sweep[learner]["push"].returns[:, 0] for learner in ("sac", "td3")}
-    assert [round(float(v.min())) for v in nominal.values()] == [6397, 5729]  # "5,729 to 8,768"
-    assert round(float(nominal["sac"].max())) == 8768
+    pushed = {learner: cheetah_sweep[learner]["push"] for learner in ("sac", "td3")}
+    with cheetah_sweep_path.open() as f:  # each episode's return at the largest push: collapses and full runs
+        episodes_at_400 = [np.array(row["returns"].split(), dtype=float) for row in csv.DictReader(f)
+                           if row["perturbation"] == "push" and float(row["size"]) == 400]
+    assert sorted(int((e < 2000).sum()) for e in episodes_at_400) == [0, 1, 2, 2, 4, 4]  # "0 to 4 an actor"
+    assert min(e[e >= 2000].min() for e in episodes_at_400) > 4200  # "runs above 4,200"
+    nominal = np.concatenate([pushed[learner].returns[:, pushed[learner].sizes == 0].ravel() for learner in pushed])
+    assert [round(float(nominal.min())), round(float(nominal.max()))] == [5729, 8768]  # "5,729 to 8,768"
+    assert all((c.terminated == 0).all() for by_kind in cheetah_sweep.values() for c in by_kind.values())
+    heaviest = [cheetah_sweep[learner]["mass"] for learner in ("sac", "td3")]
+    assert max(float(c.x_final[:, -1].max()) for c in heaviest) < 9  # "it moves at most 8 m"
     friction = {learner: cheetah_sweep[learner]["friction"] for learner in ("sac", "td3")}
     ordered = [friction["sac"].returns[:, i].min() > friction["td3"].returns[:, i].max()
                for i in range(len(friction["sac"].sizes))]
     assert [float(size) for size, o in zip(friction["sac"].sizes, ordered) if o] == [0.9, 0.95]  # "at 90% and 95%"
+    shares_ordered = [friction["sac"].kept()[:, i].min() > friction["td3"].kept()[:, i].max()
+                      for i in range(len(friction["sac"].sizes))]
+    assert not any(shares_ordered)  # "not in shares"
+    sac_final = plan.results("ch05-robots-300k")[CHEETAH]["returns"][:, -1]
+    assert [round(float(v)) for v in sac_final] == [6391, 7004, 8734]  # the notes' final evaluations
     td3_final = plan.results("h-td3-halfcheetah-300k")[CHEETAH]["returns"][:, -1]
     assert [round(float(v)) for v in td3_final] == [6918, 5763, 7597]  # the notes' final evaluations
 
 # %% [markdown]
-# **Table 7.14.** The declared robustness comparison on HalfCheetah-v5 at 300k steps: each learner's actors' shares of
-# their own nominal return at each perturbation's largest size, three actors a side.
+# **Table 7.14.** The declared robustness comparison on HalfCheetah-v5 at 300k steps, three actors a side: each
+# learner's shares of their own nominal return at each perturbation's largest size (a 400 N push, 99% less friction,
+# eight times the mass), as mean (min to max). Each row's p is that perturbation alone, not the declared test.
 #
 # **Figure 7.13.** Every actor of both learners at every size, ten episodes each (`benchmarks/robustness.py`): its
-# return as a share of its own nominal return. Mass's sizes run from half the mass (-0.5) to eight times (7).
+# return as a share of its own nominal return. The test reads each panel's rightmost points. Mass's sizes run from
+# half the mass (-0.5) to eight times (7).
 #
-# **SAC's actors did not keep more: the test is not decided** ($p = 0.25$; mean probability of improvement 0.63
-# [0.37, 0.89]). Both learners hold the nominal task: their actors earn 5,729 to 8,768, and HalfCheetah never ends an
-# episode early. Under the largest push TD3's actors kept more (median shares 0.84 and 0.65; the table gives means).
-# Under the largest friction cut SAC's kept more (0.62 against 0.16). At eight times the mass every actor of both
-# learners ended below zero, so that size compares two failures. With three actors a side only one arrangement of the
-# six could decide, and these are far from it. One pattern was not declared: at 90% and 95% less friction every SAC
-# actor's return is above every TD3 actor's, though not every share.
+# **SAC's actors were not shown to keep more: the test is not decided** ($p = 0.25$). Both learners hold the
+# nominal task: their actors earn 5,729 to 8,768, and no episode of the sweep ended early. But the three
+# perturbations point different ways. The test's statistic is the probability of improvement (chapter 5): over the 9
+# pairs of one SAC actor and one TD3 actor, the share in which SAC's kept more.
+#
+# * **The largest push:** 3 of 9. TD3's actors kept more (median shares: SAC 0.65, TD3 0.84). Each share is noisy
+#   itself: an actor's ten episodes split into collapses below 2,000 and runs above 4,200, 0 to 4 collapses an
+#   actor.
+# * **99% less friction:** 6 of 9 (medians: SAC 0.62, TD3 0.16). One TD3 actor, seed 1, kept 0.89, the most of all
+#   six.
+# * **Eight times the mass:** 8 of 9. But every actor ends below zero there. It moves at most 8 m, and its return is
+#   little more than minus its control cost. That size compares control costs, not robustness, yet it lifts the mean
+#   of the three to 0.63.
+#
+# The test asks how often a split of the six actors into two groups of three scores as high as the real one, the
+# same split in all three perturbations, since they are the same actors. Of the 20 splits, 5 score at least 0.63 (the
+# cell above counts them), so $p = 5/20$; one split scores higher. Deciding at 5% needs the real split to beat all
+# 19 others. And TD3 differs from SAC in more than the entropy, so this experiment neither supports nor refutes the
+# claim that entropy brings robustness.
+#
+# One pattern was not declared. At 90% and 95% less friction every SAC actor's return is above every TD3 actor's,
+# though not in shares. It was picked after the sweep, among many such looks: a lead for a declared test, not a
+# result.
 #
 # ## What we learned
 #
@@ -1866,8 +1919,8 @@ if own_results and robustness_reading.comparison is not None:  # the figures the
 #   no torch and no pickle, and equals the agent's action up to float32 rounding. On this book's computer it runs
 #   about 18 times faster than SB3's `predict`, its p99 far inside 8 ms. Chapter 5's HalfCheetah actors keep at least a
 #   third of their return under the largest push and friction cut, and about nothing at four times their mass.
-#   Against TD3's actors trained as long, SAC's did not keep more (`sac-keeps-more-under-perturbation`, not decided,
-#   $p = 0.25$): TD3's kept more under the largest push, SAC's under the friction cut.
+#   Against TD3's actors trained as long, SAC's were not shown to keep more (`sac-keeps-more-under-perturbation`, not
+#   decided, $p = 0.25$): the perturbations disagree, and TD3 differs from SAC in more than the entropy.
 # * **A one-step delay breaks the Markov property; a 4-step history holds the pending command.** With three runs a
 #   side, plain delayed SAC ended below undelayed SAC and the history runs above both. **The history also helps with
 #   no delay at all**: on ten fresh seeds a side, Hopper's median return at 100k was 1,857 with it and 876 without,
