@@ -1829,7 +1829,7 @@ if own_results and robustness_reading.comparison is not None:  # the figures the
     kept_median = {kind: {side: float(np.median(v)) for side, v in sides.items()} for kind, sides in shares_of.items()}
     robust = robustness_reading.comparison
     assert not robustness_reading.decided and round(robust.p, 2) == 0.25  # "not decided, p = 0.25"
-    assert round(robust.probability, 2) == 0.63 and [round(x, 2) for x in robust.probability_interval] == [0.37, 0.89]
+    assert round(robust.probability, 2) == 0.63  # "lifts the mean of the three to 0.63"
     def improvement(a, b) -> float:  # P(A > B) over every pair, a tie counting half (chapter 5)
         return float(np.mean([(x > y) + 0.5 * (x == y) for x in a for y in b]))
 

@@ -202,7 +202,7 @@ def test_the_hypotheses_table_reads_each_declared_test_and_its_core_hours(tmp_pa
     assert (row["scores in"], row["state"], row["p"], row["direction"]) == ("3 v 3 of 3", "decided", "0.05", "A above B")
     # three seeds a side: the difference without an interval (fewer than INTERVAL_SEEDS), and each task's P
     assert row["A - B [95%], P(A > B) per task"] == "Pendulum-v1 250, P 1.00" and row["core-h left"] == "0.0"
-    assert row["mean P(A > B) [95%]"].startswith("1.00 [") and row["shares"] == ""
+    assert row["mean P(A > B) [95%]"] == "1.00" and row["shares"] == ""  # nor the mean P: three a side
     assert main(["runs", "hypotheses", "--plan", str(path), "--results", str(results)]) == 0
     out = capsys.readouterr().out
     assert "| sac-above-td3 | 4 | 2026-12-23 | A above B | 3 v 3 of 3 | decided | 0.05 |" in out

@@ -55,6 +55,8 @@ def hypotheses_rows(plan) -> list[dict]:
                 cell += f" [{_number(low)}, {_number(high)}]"
             cells.append(f"{cell}, P {probability_of_improvement(a, b):.2f}")
         low_p, high_p = c.probability_interval if c is not None else (None, None)
+        few = c is not None and min(min(len(side) for side in reading.scores[t]) for t in h.tasks) < INTERVAL_SEEDS
+        mean_p = "" if c is None else f"{c.probability:.2f}" + ("" if few else f" [{low_p:.2f}, {high_p:.2f}]")
         rows.append({
             "hypothesis": name, "chapter": h.chapter, "declared": h.declared,
             "direction": "A above B" if h.alternative == "greater" else "A below B",
@@ -62,7 +64,7 @@ def hypotheses_rows(plan) -> list[dict]:
             "state": "pending" if c is None else "decided" if reading.decided else "not decided",
             "p": "" if c is None else f"{c.p:.3g}",
             "A - B [95%], P(A > B) per task": "; ".join(cells),
-            "mean P(A > B) [95%]": "" if c is None else f"{c.probability:.2f} [{low_p:.2f}, {high_p:.2f}]",
+            "mean P(A > B) [95%]": mean_p,  # no interval from fewer than INTERVAL_SEEDS a side, as per task
             "core-h spent": f"{spent:.1f}",
             "core-h left": "?" if left is None else f"{guess}{left:.1f}",
             "shares": ", ".join(other for other in plan.hypotheses if other != name
