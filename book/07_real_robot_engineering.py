@@ -1745,6 +1745,22 @@ def cheetah_sizes(kind: str) -> list[float]:
     return [nonzero[len(nonzero) // 2]] if QUICK else nonzero
 
 
+def share_panels(lines_of) -> None:
+    """One panel a perturbation: each (sizes, shares, plot style) line that lines_of(kind) gives, against the size."""
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), sharey=True)
+    for ax, kind in zip(axes, ("push", "friction", "mass")):
+        for sizes, shares, style in lines_of(kind):
+            ax.plot(sizes, shares, "o-", **style)
+        ax.axhline(1.0, color="k", lw=0.6, ls=":")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
+        ax.xaxis.label.set_size(7)
+    axes[0].set_ylabel("share of its nominal return")
+    axes[0].legend(fontsize=7)
+    plt.tight_layout()
+    plt.show()
+
+
 cheetah_curves = {}  # seed: {"nominal": curve at size 0, kind: curve over its sizes}
 for seed, path in sorted(cheetah_actors.items())[:1 if QUICK else None]:
     actor_policy = deployed(path)
@@ -1765,20 +1781,15 @@ if cheetah_curves:
                                      "return": f"{value:,.0f}", "share of its nominal return": f"{value / nominal:.0%}"})
         print(f"seed {seed}: nominal return {nominal:,.0f} ({robust_episodes} episode(s))")
     display(Table(markdown_table(cheetah_rows)))
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3), sharey=True)
-    for ax, kind in zip(axes, ("push", "friction", "mass")):
+
+    def own_lines(kind):  # each actor's shares, with the nominal size's 1 added in its place
         for seed, curves in cheetah_curves.items():
             sizes = np.concatenate([[0.0], curves[kind].sizes])
-            shares = np.concatenate([[1.0], curves[kind].mean / curves["nominal"].mean[0]])
             order = np.argsort(sizes)
-            ax.plot(sizes[order], shares[order], "o-", label=f"SAC seed {seed}")
-        ax.axhline(1.0, color="k", lw=0.6, ls=":")
-        ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
-        ax.xaxis.label.set_size(7)
-    axes[0].set_ylabel("share of the nominal return")
-    axes[0].legend(fontsize=7)
-    plt.tight_layout()
-    plt.show()
+            shares = np.concatenate([[1.0], curves[kind].mean / curves["nominal"].mean[0]])
+            yield sizes[order], shares[order], {"label": f"SAC seed {seed}"}
+
+    share_panels(own_lines)
 else:
     print("no exported HalfCheetah-v5 actor of chapter 5 is committed: nothing to perturb")
 
@@ -1807,20 +1818,14 @@ display(kept_share_table(robustness_reading))
 cheetah_sweep_path = Path(plan.results_root) / robustness_reading.hypothesis.sweep  # benchmarks/robustness.py
 cheetah_sweep = perturb.read_sweep(cheetah_sweep_path) if cheetah_sweep_path.exists() else {}
 if {"sac", "td3"} <= set(cheetah_sweep):
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), sharey=True)
-    for ax, kind in zip(axes, ("push", "friction", "mass")):
+    def sweep_lines(kind):  # one line per actor, one colour per learner
         for learner, color in (("sac", "C0"), ("td3", "C1")):
             curves = cheetah_sweep[learner][kind]
-            for i, shares in enumerate(curves.kept()):  # one line per actor
-                ax.plot(curves.sizes, shares, "o-", color=color, lw=1, ms=3, label=learner.upper() if i == 0 else None)
-        ax.axhline(1.0, color="k", lw=0.6, ls=":")
-        ax.axhline(0.0, color="k", lw=0.6)
-        ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
-        ax.xaxis.label.set_size(7)
-    axes[0].set_ylabel("share of its nominal return")
-    axes[0].legend(fontsize=7)
-    plt.tight_layout()
-    plt.show()
+            for i, shares in enumerate(curves.kept()):
+                label = learner.upper() if i == 0 else None
+                yield curves.sizes, shares, {"color": color, "lw": 1, "ms": 3, "label": label}
+
+    share_panels(sweep_lines)
 else:
     print(f"{cheetah_sweep_path} holds no sweep of both learners yet: Figure 7.13 is not drawn")
 if own_results and robustness_reading.comparison is not None:  # the figures the text below quotes
