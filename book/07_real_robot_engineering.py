@@ -365,9 +365,9 @@ plt.show()
 # gets. The run plan isolates the first. Its `sac-async` runs use $\kappa = 1$, so an evaluation at step $n$ comes
 # after as many transitions and updates as the synchronous run's. Without a control period the simulator outruns the
 # learner, so the sampler should sit at its cap, $L$ steps ahead, with a mean lag near $L + (K - 1)/2$. Three
-# experiments of three runs each face synchronous SAC on the same seeds: Pendulum-v1 at 15k steps with $L = 8, K = 1$;
-# Pendulum-v1 with $L = 200, K = 50$ (a whole 200-step episode ahead); and Hopper-v5 at 100k steps with $L = 200, K =
-# 50$ (a fifth of its episode). Table 7.1 checks that every run sat at its cap; Table 7.2 gives the returns.
+# experiments face synchronous SAC: Pendulum-v1 at 15k steps with $L = 8, K = 1$; Pendulum-v1 with $L = 200, K = 50$ (a
+# whole 200-step episode ahead); and Hopper-v5 at 100k steps with $L = 200, K = 50$ (a fifth of its episode). Table 7.1
+# checks that every run sat at its cap; Table 7.2 gives the returns.
 
 # %%
 # each asynchronous experiment against the synchronous runs it shares its seeds with
@@ -434,9 +434,9 @@ display(Table(markdown_table(lag_rows)))
 # cap. Every run did exactly the Trainer's number of updates, and no lag exceeded its bound $L + K - 1$. Its
 # tolerance is derived in the Reproducibility notes.
 #
-# **Acting on weights 8 to 224 updates old cost no return that three runs could measure.** In every experiment the
-# lagged and synchronous runs overlap (Table 7.2). Three runs a side cannot rule out a cost (chapter 5's box, "What n
-# seeds can tell you"). The seed-by-seed reading is in the Reproducibility notes.
+# **Acting on weights 8 to 224 updates old cost no return we could measure.** In every experiment the lagged and
+# synchronous runs interleave (Table 7.2). Three runs a side cannot rule out a small cost (chapter 5's box, "What n
+# seeds can tell you"; run by run, see the Reproducibility notes).
 
 # %%
 display(pairs_table(async_arms, async_pairs))
@@ -830,8 +830,8 @@ if smoothness:
 # runs are evaluated behind the filter, on a robot that is harder to control. So their return answers "can SAC learn
 # through the filter?", not "is the filter free?".
 #
-# **Neither change cost return that three runs could measure.** The pink-noise runs and the filtered runs both
-# interleave with white-noise SAC's (Table 7.4; seed by seed, see the Reproducibility notes).
+# **Neither change cost return we could measure.** The pink-noise runs and the filtered runs both interleave with
+# white-noise SAC's (Table 7.4; run by run, see the Reproducibility notes).
 
 # %%
 STEPS = {name: plan.items_of(name)[0].steps for name in ("ch07-pink-noise", "ch07-lowpass")}
@@ -1190,14 +1190,13 @@ print("plotted:", drawn)
 # Why would a history help a learner that lacks nothing? Three things might explain it: chance, the past
 # observations, or the past actions (the Reproducibility notes weigh them).
 #
-# **A follow-up on fresh seeds did not repeat the ordering, but still leaned the history's way.** It asked two
-# questions, each against plain undelayed SAC:
+# **A follow-up did not repeat the ordering.** With new runs it asked two questions, each against plain undelayed SAC:
 #
 # * **Q1:** does the delayed robot with the history end above plain SAC without a delay?
 # * **Q2:** does the history help without any delay (`softac/Hopper-history4-v0`)?
 #
-# Neither met the rule fixed before the runs, though 8 of 9 pairs went the history's way each time (Table 7.8; the
-# rule and the seed-by-seed reading are in the Reproducibility notes).
+# Neither met the rule set before its runs, though both leaned the history's way (Table 7.8; the rule and the
+# run-by-run reading are in the Reproducibility notes).
 
 # %%
 FOLLOW_UP = ("ch07-delay1-history4-fresh", "ch07-undelayed-fresh", "ch07-history4")
@@ -1234,13 +1233,10 @@ else:
 # **Table 7.8.** The follow-up on fresh seeds, one-sided in the direction fixed before its runs (history above plain).
 # The rule's outcome is printed under the table.
 #
-# Q2 is the question that matters for any robot: does the history help with no delay at all? A gain there would apply
-# to every robot, delayed or not. Of the 3 x 3 ways to pair a history run with a plain run, 8 had the history higher
-# (one-sided $p = 0.10$; the smallest p three runs a side can give is 0.05). That suggests a gain but does not show
-# it. So we declared Q2 as its own comparison before new runs: **`history-above-plain`**, the 4-step history against
-# the plain observation on the undelayed Hopper at 100k steps, ten fresh seeds a side. A one-sided test fixed in
-# advance decides it (chapter 5's box: decided means it rejects "no difference" at 5%). Q1 was not tested again; it
-# stays where Table 7.8 left it.
+# Q2 is the question that matters for any robot: a gain with no delay at all would apply to every robot, delayed or
+# not. Three runs a side could only suggest it (Reproducibility notes). So we declared Q2 as its own comparison before
+# new runs: **`history-above-plain`**, the 4-step history against the plain observation on the undelayed Hopper at 100k
+# steps, ten new runs a side, decided as chapter 5's box defines it. Q1 stays where Table 7.8 left it.
 
 # %%
 history_reading = read_hypothesis(plan, "history-above-plain")
@@ -1259,13 +1255,12 @@ if history_reading.complete and own_results:  # the figures the text quotes
 # **Table 7.9.** The declared comparison `history-above-plain` (`book/runs.toml`), read on the committed results:
 # the runs in so far, and the verdict once every declared run is in.
 #
-# **Decided: on Hopper at 100k steps, the history helps even without a delay.** On ten fresh seeds a side, the 4-step
-# history's median return is 1,857 against the plain observation's 876. The one-sided test declared before these runs
-# gives $p = 0.0014$: were the history no help, a split this lopsided would come about once in 700 tries. The
-# interquartile means, 2,016 and 858, differ by 1,158 (95% interval 378 to 2,019; the table's difference is of
-# these, not of the medians beside it). A history run ends above a plain one in 88% of the pairs. Hopper's own
-# observation is its state, up to the clip of its velocities at $\pm 10$. So what carries the gain (the past
-# observations, the past actions, or the wider input layer) is not tested here.
+# **Decided: on Hopper at 100k steps, the history helps even without a delay.** The 4-step history's median return is
+# 1,857 against the plain observation's 876, and a history run ends above a plain one in 88% of the pairs. Were the
+# history no help, a split this lopsided would come about once in 700 tries (Table 7.9 gives the test and the size of
+# the gain). Hopper's own observation is its state, up to the clip of its velocities at $\pm 10$. What carries the
+# gain, then: the past observations, the past actions, or the wider input layer? This chapter leaves that open.
+# Telling them apart takes more arms: a history of observations only, one of actions only, and one of zeros.
 
 # %% [markdown]
 # ## 5. Reusing collected data after the reward changes
@@ -1539,9 +1534,8 @@ else:
 # steps. The first row is the source policy before the change, for reference.
 #
 # **No arm came near 0.3 rad.** Every seed's policy holds the pole within 0.09 rad of upright, starting over included;
-# two episodes, one of the source and one of starting over, never settled. The arms trained on the new reward lean
-# its way by a few hundredths of a radian (7 or 8 seeds of 10 above zero, against the source's 4: a look not
-# declared).
+# two episodes, one of the source and one of starting over, never settled. The arms trained on the new reward lean its
+# way by a few hundredths of a radian at most (Reproducibility notes).
 #
 # **Why so close to upright? Part of the answer is SAC's own objective.** Holding 0.3 rad takes 1.48 N m, three
 # quarters of the motor's limit: $\tanh u = 0.74$ in the squashed Gaussian. Chapter 4's eq. (tanh-log-prob) charges
@@ -1679,15 +1673,13 @@ if len(down_drawn) == 3 and own_results and all(r.complete for r in down_reading
 # steps a continuation is its source's policy; starting over's first evaluation is at 1k.
 #
 # **Relabelling beats the stale rewards, decisively.** At 10k new steps the relabelled continuations' median return is
-# -74 and the stale continuations' -1,163. Every relabelled seed ends above every stale one: $p = 5.4 \times 10^{-6}$
-# is the smallest p ten seeds a side can give (`relabel-down-above-stale`; IQM difference 1,090 [903, 1,249]). The
-# design invited this result. Turning the task upside down makes the stale rewards as wrong as they can be; on the
-# 0.3 rad task the same comparison did not decide.
+# -74 and the stale continuations' -1,163. Every relabelled run ends above every stale one, the strongest result ten
+# runs a side can give (Table 7.13). The design invited this result. Turning the task upside down makes the stale
+# rewards as wrong as they can be; on the 0.3 rad task the same comparison did not decide.
 #
-# **Relabelling and continuing is no better than starting over.** Starting over ends at -70
-# (`relabel-down-above-restart`, $p = 0.84$; IQM difference -5 [-18, 8]). The two arms share seeds and start states,
-# and a paired look, not declared, leans the other way: starting over ends ahead on 8 of 10 seeds, by 4.9 on average
-# (Wilcoxon signed-rank, two-sided $p = 0.027$).
+# **Relabelling and continuing is no better than starting over.** Starting over ends at -70, the relabelled
+# continuations at -74 (Table 7.13). If anything, starting over is slightly ahead: it ends above the relabelled run of
+# the same seed on 8 of 10 (a look not declared; Reproducibility notes).
 #
 # Figure 7.11 shows the path. At 0 new steps the old policy swings the pole up and loses about 1,800 under $r''$. The
 # relabelled continuations train from their first new step, yet stay near that return for 3k steps; then they learn to
@@ -2223,8 +2215,10 @@ print(f"a mean of three normal seeds outside three others' range, all from one d
 #
 # **The declared test.** `history-above-plain` was declared after chapter 7's seeds 0-8 suggested it, so it is tested
 # on fresh seeds 10-19 only (`h-history4-hopper`, `h-plain-hopper-fresh`). All twenty runs are in: the history's
-# seeds end at 739 to 3,348, the plain ones at 276 to 1,156 (Table 7.9). Each is SAC by the fused update with
-# `SACConfig()`, one thread, evaluated on 10 deterministic episodes every 5k steps.
+# seeds end at 739 to 3,348, the plain ones at 276 to 1,156 (Table 7.9). The declared one-sided test gives
+# $p = 0.0014$. The interquartile means, 2,016 and 858, differ by 1,158 (95% bootstrap interval 378 to 2,019); Table
+# 7.9's difference is of these, not of the medians beside it. Each run is SAC by the fused update with `SACConfig()`,
+# one thread, evaluated on 10 deterministic episodes every 5k steps.
 
 # %%
 if follow_up_done:
@@ -2323,7 +2317,8 @@ print("plotted:", drawn)
 # continuation at its step 20,000 and a restart at 10,000 never share one, and Pendulum's return varies with the start
 # state by hundreds. Its p and interval treat those scores as exchangeable, which they are not quite;
 # `relabel-above-stale` compares the same seeds at the same step, so its start states are paired. On Table 7.11's
-# five common start states the three arms' median returns are -135, -137 and -136.
+# five common start states the three arms' median returns are -135, -137 and -136. On the same table, the arms
+# trained on the new reward settle above zero on 7 or 8 seeds of 10, against the source's 4 (a look not declared).
 #
 # The third design (`h-relabel-down*`, seeds 20-29) was chosen after a two-seed pilot on seeds 0 and 1, outside the
 # book's results (its runs are not kept). The pilot tried two changes. A torque cost 250 times dearer
@@ -2337,9 +2332,12 @@ print("plotted:", drawn)
 # continuation's at 10,000 + k, so the three arms meet the same evaluation episodes. The declared tests do not use
 # that pairing: they compare the arms' final returns as two unpaired groups of ten, which is valid, and conservative
 # when paired scores correlate. Here the restart's and the relabelled run's finals correlate across seeds at
-# $r = 0.94$, which is why the paired look in the main text sees a lead of 4.9 that the unpaired interval, [-18, 8],
-# cannot. The arms share more than start states. A run's random phase draws its actions and its episodes from its
-# seed alone, and the two environments differ only in the reward, so the restart's first 5k transitions are its
+# $r = 0.94$. A paired look, not declared, uses it: starting over ends ahead of the same seed's relabelled run on 8 of
+# 10 seeds, by 4.9 on average (Wilcoxon signed-rank, two-sided $p = 0.027$), a lead the unpaired interval, [-18, 8],
+# cannot see. The declared test gives $p = 0.84$ and an IQM difference of -5 [-18, 8]; `relabel-down-above-stale` gives
+# $p = 5.4 \times 10^{-6}$, the smallest p ten seeds a side can give ($1/\binom{20}{10}$), and an IQM difference of
+# 1,090 [903, 1,249]. The arms share more than start states. A run's random phase draws its actions and its episodes
+# from its seed alone, and the two environments differ only in the reward, so the restart's first 5k transitions are its
 # source's (a replay of seeds 20 and 27 outside the book matched bit for bit). The 40 runs trained in one session on
 # a 2-core AMD EPYC, each continuation from its source's checkpoint on that machine, the sources and restarts packed
 # several to a job: 0.8 core-hours in all, by their metadata. Figure 7.11's readings of the curves (how long
