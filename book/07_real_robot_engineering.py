@@ -434,9 +434,9 @@ display(Table(markdown_table(lag_rows)))
 # cap. Every run did exactly the Trainer's number of updates, and no lag exceeded its bound $L + K - 1$. Its
 # tolerance is derived in the Reproducibility notes.
 #
-# **Acting on weights 8 to 224 updates old cost no return we could measure.** In every experiment the lagged and
-# synchronous runs interleave (Table 7.2). Three runs a side cannot rule out a small cost (chapter 5's box, "What n
-# seeds can tell you"; run by run, see the Reproducibility notes).
+# **Acting on weights 8 to 224 updates old cost no return that three runs could measure.** In every experiment the
+# lagged and synchronous runs overlap (Table 7.2). Three runs a side cannot rule out a cost (chapter 5's box, "What n
+# seeds can tell you"; seed by seed, see the Reproducibility notes).
 
 # %%
 display(pairs_table(async_arms, async_pairs))
@@ -830,8 +830,8 @@ if smoothness:
 # runs are evaluated behind the filter, on a robot that is harder to control. So their return answers "can SAC learn
 # through the filter?", not "is the filter free?".
 #
-# **Neither change cost return we could measure.** The pink-noise runs and the filtered runs both interleave with
-# white-noise SAC's (Table 7.4; run by run, see the Reproducibility notes).
+# **Neither change cost return that three runs could measure.** The pink-noise runs and the filtered runs both
+# interleave with white-noise SAC's (Table 7.4; seed by seed, see the Reproducibility notes).
 
 # %%
 STEPS = {name: plan.items_of(name)[0].steps for name in ("ch07-pink-noise", "ch07-lowpass")}
@@ -1150,10 +1150,10 @@ for t in range(5):
 # history restores the Markov property but makes the input five times as long, and one step of 8 ms might matter
 # little to a learner that sees the joint velocities.
 #
-# **In these runs the one-step delay hurt, and the history more than repaired it.** Every plain delayed run ended
-# below every undelayed run, and every history run above every plain delayed one (Table 7.7). The history runs also
-# ended above every undelayed run. The delay cannot explain that last ordering: without a delay, no part of the Markov
-# state is missing.
+# **In these runs the one-step delay hurt, and the history more than repaired it.** Every plain delayed run ended below
+# every undelayed run, and every history run above every plain delayed one (Table 7.7): the clearest ordering three
+# runs a side can show, though not a decided one. The history runs even ended above every undelayed run. A restored
+# Markov state cannot explain that: without a delay, nothing was missing.
 
 # %%
 delay_names = ("ch07-delay1", "ch07-delay1-history4")
@@ -1187,16 +1187,17 @@ print("plotted:", drawn)
 # **Figure 7.9.** Hopper learning curves with a one-step action delay, given the plain observation or the 4-step
 # history, and without the delay.
 #
-# Why would a history help a learner that lacks nothing? Three things might explain it: chance, the past
-# observations, or the past actions (the Reproducibility notes weigh them).
+# Why would a history beat a learner whose observation is already its state? There are four candidates: chance, the
+# past observations, the past actions, or the wider input layer (the Reproducibility notes weigh them).
 #
 # **A follow-up did not repeat the ordering.** With new runs it asked two questions, each against plain undelayed SAC:
 #
 # * **Q1:** does the delayed robot with the history end above plain SAC without a delay?
 # * **Q2:** does the history help without any delay (`softac/Hopper-history4-v0`)?
 #
-# Neither met the rule set before its runs, though both leaned the history's way (Table 7.8; the rule and the
-# run-by-run reading are in the Reproducibility notes).
+# The rule set before its runs asked, in each question, for every history run above every plain run. Neither held: in
+# each, one fresh plain run (1,628) ended above one history run, so 8 of 9 pairs went the history's way (Table 7.8; the
+# design is in the Reproducibility notes).
 
 # %%
 FOLLOW_UP = ("ch07-delay1-history4-fresh", "ch07-undelayed-fresh", "ch07-history4")
@@ -1233,10 +1234,11 @@ else:
 # **Table 7.8.** The follow-up on fresh seeds, one-sided in the direction fixed before its runs (history above plain).
 # The rule's outcome is printed under the table.
 #
-# Q2 is the question that matters for any robot: a gain with no delay at all would apply to every robot, delayed or
-# not. Three runs a side could only suggest it (Reproducibility notes). So we declared Q2 as its own comparison before
-# new runs: **`history-above-plain`**, the 4-step history against the plain observation on the undelayed Hopper at 100k
-# steps, ten new runs a side, decided as chapter 5's box defines it. Q1 stays where Table 7.8 left it.
+# Q2 is the question that matters for any robot: a gain with no delay at all would matter for robots that are not
+# delayed too. The follow-up's three runs a side only suggested it (8 of 9 pairs, one-sided $p = 0.10$). So we declared
+# Q2 as its own comparison before new runs: **`history-above-plain`**, the 4-step history against the plain observation
+# on the undelayed Hopper at 100k steps, on ten fresh seeds a side (10-19), decided by a one-sided test at 5% (chapter
+# 5's box). Q1 stays open.
 
 # %%
 history_reading = read_hypothesis(plan, "history-above-plain")
@@ -1252,8 +1254,9 @@ if history_reading.complete and own_results:  # the figures the text quotes
     assert [(round(side[0]), round(side[-1])) for side in history_arms] == [(739, 3348), (276, 1156)]  # the notes
 
 # %% [markdown]
-# **Table 7.9.** The declared comparison `history-above-plain` (`book/runs.toml`), read on the committed results:
-# the runs in so far, and the verdict once every declared run is in.
+# **Table 7.9.** The declared comparison `history-above-plain` (`book/runs.toml`), read on the committed results: the
+# runs in so far, and the verdict once every declared run is in. Its difference is of interquartile means (2,016 and
+# 858), not of the medians the text quotes.
 #
 # **Decided: on Hopper at 100k steps, the history helps even without a delay.** The 4-step history's median return is
 # 1,857 against the plain observation's 876, and a history run ends above a plain one in 88% of the pairs. Were the
@@ -1369,7 +1372,8 @@ print(f"continued under the new reward: {n} old transitions relabelled, step cou
 # The first experiment asked Hopper, after 50k steps of running flat out, to run at 1 m/s for 30k new steps, in three
 # arms: relabel and continue, continue with the stale rewards, and start over. **No arm learned the new task, so reuse
 # had nothing to show.** Every run ended below 200, far below the roughly 1,000 that holding 1 m/s for a whole episode
-# would earn. The runs, and the design's details, are in the Reproducibility notes (Table 7.15, Figure 7.14).
+# would earn (a healthy bonus of 1 a step for 1,000 steps, less a small control cost). The runs, and the design's
+# details, are in the Reproducibility notes (Table 7.15, Figure 7.14).
 #
 # ### A second design: Pendulum asked to hold 0.3 rad
 #
@@ -1417,6 +1421,8 @@ print(f"gravity's torque at 0.3 rad: (m g l / 2) sin 0.3 = {1.0 * 10.0 * 1.0 / 2
       f"limit {tilt_reward.max_torque:g}; 400 relabelled Pendulum rewards equal softac/Pendulum-tilt0.3-v0's")
 reuse_readings = [read_hypothesis(plan, name) for name in ("relabel-above-restart", "relabel-above-stale")]
 display(verdict_table(reuse_readings))
+if own_results and all(r.complete for r in reuse_readings):
+    assert [round(r.comparison.p, 2) for r in reuse_readings] == [0.16, 0.36]  # "p = 0.16 and 0.36"
 
 # %% [markdown]
 # **Table 7.10.** The declared reuse comparisons on Pendulum at 0.3 rad, 10k new steps, ten fresh seeds an arm (a
@@ -1472,13 +1478,14 @@ if len(tilt_drawn) == 3 and own_results:  # the figures the text below quotes
 # That head start comes from keeping the trained agent, not from relabelling: the stale continuation has it too. (This
 # reading of the curves was not declared.)
 #
-# Relabelling did change the stored rewards: the mean $|r' - r|$ is 0.95 a transition. Except near the bottom,
-# where $\operatorname{wrap}(\theta - 0.3)$ jumps, $r' - r = 0.6\,\theta - 0.09$, so most of that change falls in the
-# swing-up, at large angles, where both rewards ask for the same thing. Near upright, where the two tasks differ, the change is about 0.1 a step.
+# Relabelling did change the stored rewards: the mean $|r' - r|$ is 0.95 a transition. Except near the bottom, where
+# $\operatorname{wrap}(\theta - 0.3)$ jumps, $r' - r = 0.6\,\theta - 0.09$. The large changes come at large angles, in
+# the swing-up, where both tasks want the same motion. Near upright, where the tasks differ, the change is only about
+# 0.1 a step, so relabelling gives the learner little new signal there.
 #
-# So did any arm learn the new task? The return is a weak probe. Holding 0.3 rad instead of upright earns about 18
-# more in a 200-step episode that starts at the target, less after a swing-up. The angle is direct: Table 7.11 shows
-# where each arm's final policy holds the pole.
+# So did any arm learn the new task? The return is a weak probe. Holding 0.3 rad instead of upright earns about 18 more
+# in a 200-step episode that starts at the target, less after a swing-up, against hundreds of variation from the start
+# state alone. The angle is direct: Table 7.11 shows where each arm's final policy holds the pole.
 
 # %%
 angles_path = plan.results_root / "ch07_relabel_pendulum_angles.csv"
@@ -1519,7 +1526,8 @@ if angles_path.exists() and changes_path.exists():
     if own_results:  # the prose's claims, on the book's own measurement
         assert all(abs(m) < 0.09 for medians in per_seed.values() for m in medians)  # "within 0.09 rad"
         assert [(arm, seed) for arm, seed, _ in unsettled] == [("source (old task, 10k)", 11), ("start over", 19)]
-        assert [sum(m > 0 for m in per_seed[arm]) for arm in per_seed] == [4, 8, 7, 8]  # "lean its way"
+        assert [sum(m > 0 for m in per_seed[arm]) for arm in per_seed] == [4, 8, 7, 8]  # the notes' counts
+        assert [round(float(np.median(per_seed[arm])), 2) for arm in per_seed] == [-0.01, 0.02, 0.01, 0.04]  # "lean"
         assert round(float(np.mean(reward_change)), 2) == 0.95 and len(reward_change) == 10
         assert [round(float(np.median([float(r["return"]) for r in angle_rows if r["arm"] == arm])))
                 for arm in per_seed] == [-139, -135, -137, -136]  # the notes' returns on common start states
@@ -1535,13 +1543,14 @@ else:
 #
 # **No arm came near 0.3 rad.** Every seed's policy holds the pole within 0.09 rad of upright, starting over included;
 # two episodes, one of the source and one of starting over, never settled. The arms trained on the new reward lean its
-# way by a few hundredths of a radian at most (Reproducibility notes).
+# way: their median seeds settle at +0.01 to +0.04 rad, against the source's -0.01 (a look not declared).
 #
 # **Why so close to upright? Part of the answer is SAC's own objective.** Holding 0.3 rad takes 1.48 N m, three
-# quarters of the motor's limit: $\tanh u = 0.74$ in the squashed Gaussian. Chapter 4's eq. (tanh-log-prob) charges
-# that action $-\log(1 - 0.74^2) = 0.79$ nats of entropy a step, against a torque of zero at the same spread. At the
-# runs' final temperatures that is as much soft reward as the hold earns, or more (the cell below). So the soft
-# objective's own best hold lies nearer upright, and the arms hold less than even that.
+# quarters of the motor's limit: $\tanh u = 0.74$ in the squashed Gaussian. By chapter 4's eq. (tanh-log-prob), a
+# policy centred there has $-\log(1 - 0.74^2) = 0.79$ nats less entropy a step than one centred on zero torque with the
+# same pre-squash spread. That costs $0.79\,\alpha$ of soft reward a step. At the runs' final temperatures the cost is
+# as large as what the hold gains, or larger (Table 7.12). So the soft objective's own best hold lies nearer upright,
+# and the arms hold less than even that.
 
 # %%
 def soft_hold(theta, alpha):
@@ -1606,10 +1615,11 @@ if own_results:
 # thousand an episode, against about 18 for the 0.3 rad target.
 #
 # The same three arms run on ten fresh seeds, 10k new steps each. One flaw of the second design is fixed. A run's
-# evaluation episodes start from states drawn from its seed and its step count, so a continuation at its step
-# 10,000 + k and a restart at step k met different episodes. Now the restart draws its start states as if it were at
-# step 10,000 + k (`eval_step_offset = 10_000` in the run plan). At each count of new steps all three arms face the
-# same episodes. The two comparisons were declared before the runs, after a two-seed pilot (Reproducibility notes):
+# evaluation episodes start from states drawn from its seed and its step count, so a continuation at its step 10,000 + k
+# and a restart at step k met different episodes. In Table 7.10 that mixed start-state luck, worth hundreds, into
+# `relabel-above-restart` (`relabel-above-stale` was already paired). Now the restart draws its start states as if it
+# were at step 10,000 + k (`eval_step_offset = 10_000` in the run plan). At each count of new steps all three arms face
+# the same episodes. The two comparisons were declared before the runs, after a two-seed pilot (Reproducibility notes):
 # **`relabel-down-above-stale`** and **`relabel-down-above-restart`**, read at 10k new steps as before.
 
 # %%
@@ -1678,23 +1688,23 @@ if len(down_drawn) == 3 and own_results and all(r.complete for r in down_reading
 # rewards as wrong as they can be; on the 0.3 rad task the same comparison did not decide.
 #
 # **Relabelling and continuing is no better than starting over.** Starting over ends at -70, the relabelled
-# continuations at -74 (Table 7.13). If anything, starting over is slightly ahead: it ends above the relabelled run of
-# the same seed on 8 of 10 (a look not declared; Reproducibility notes).
+# continuations at -74 (Table 7.13). If anything, starting over is ahead: on the same evaluation episodes it ends above
+# the relabelled run of the same seed on 8 of 10, by 4.9 on average (a look not declared; Reproducibility notes).
 #
 # Figure 7.11 shows the path. At 0 new steps the old policy swings the pole up and loses about 1,800 under $r''$. The
 # relabelled continuations train from their first new step, yet stay near that return for 3k steps; then they learn to
-# hang within 3k more (median -363 at 4k, -49 at 6k). Starting over does no update for its first 5k steps: they are
-# its random phase. So its early lead, -360 at 1k, is an untrained actor's. An actor that barely pushes already loses
-# about 1,400 less than one that swings up. After its first thousand updates, at 6k, starting over is at -63, and it
-# is ahead at every evaluation but 6k and 7k. The stale continuations' 10k old transitions keep the old rewards
-# (their new ones get $r''$), and they unlearn the swing-up only in part: their median is at best -978, their best
-# seed ends at -772.
+# hang within 3k more (median -363 at 4k, -49 at 6k). Starting over does no update for its first 5k steps: they are its
+# random phase. So its early lead, -360 at 1k, is an untrained actor's. An actor that barely pushes already loses about
+# 1,400 less than one that swings up. At 6k, after its first thousand updates, starting over is at -63 against the
+# relabelled runs' -49. They stay ahead at 7k, and from 8k on starting over leads again. The stale continuations' 10k
+# old transitions keep the old rewards (their new ones get $r''$), and they unlearn the swing-up only in part: their
+# median is at best -978, their best seed ends at -772.
 #
-# Why was the trained agent slower than a fresh one? This was not tested. A critic and a policy fitted to the old
-# task, a temperature already down to 0.32 (starting over begins at 1.0), and a buffer full of swing-up states all fit
-# the curves. The comparison also mixes the agent with the data. Both arms hold the same 5k random transitions (the
-# source's first 5k steps, drawn with the same seed); the continuation adds a trained agent and 5k swing-up
-# transitions. A fresh agent on the relabelled buffer would separate the two, and was not run.
+# Why did the trained agent need more updates than a fresh one? This was not tested. A critic and a policy fitted to the
+# old task, a temperature already down to 0.32 (starting over begins at 1.0), and a buffer full of swing-up states all
+# fit the curves. The comparison also mixes the agent with the data. Both arms hold the same 5k random transitions (the
+# source's first 5k steps, drawn with the same seed); the continuation adds a trained agent and 5k swing-up transitions.
+# A fresh agent on the relabelled buffer would separate the two, and was not run.
 #
 # ## 6. Robustness without more learning
 #
@@ -2322,27 +2332,26 @@ print("plotted:", drawn)
 #
 # The third design (`h-relabel-down*`, seeds 20-29) was chosen after a two-seed pilot on seeds 0 and 1, outside the
 # book's results (its runs are not kept). The pilot tried two changes. A torque cost 250 times dearer
-# (`ctrl_cost_weight` 0.25) changed the old policy's return by about 20, and no arm moved from it in 10k new steps:
-# the swing-up spends little torque. Hanging still separated the arms: after 10k new steps, relabel and continue ended
-# at -46 and -48, the stale continuation at -1,315 and -1,589, starting over at -40 and -43. So
-# `relabel-down-above-stale` was expected to decide, and `relabel-down-above-restart` is the direction the book's
-# sources expect, which the pilot did not show; both were declared in `book/runs.toml` before any run of seeds 20-29.
-# (The plan's comment above these experiments first said the pilot chose among three designs; it tried the two
-# above, and the comment now says so.) The restart's `eval_step_offset = 10_000` seeds its evaluation at step k as a
-# continuation's at 10,000 + k, so the three arms meet the same evaluation episodes. The declared tests do not use
-# that pairing: they compare the arms' final returns as two unpaired groups of ten, which is valid, and conservative
-# when paired scores correlate. Here the restart's and the relabelled run's finals correlate across seeds at
-# $r = 0.94$. A paired look, not declared, uses it: starting over ends ahead of the same seed's relabelled run on 8 of
-# 10 seeds, by 4.9 on average (Wilcoxon signed-rank, two-sided $p = 0.027$), a lead the unpaired interval, [-18, 8],
-# cannot see. The declared test gives $p = 0.84$ and an IQM difference of -5 [-18, 8]; `relabel-down-above-stale` gives
-# $p = 5.4 \times 10^{-6}$, the smallest p ten seeds a side can give ($1/\binom{20}{10}$), and an IQM difference of
-# 1,090 [903, 1,249]. The arms share more than start states. A run's random phase draws its actions and its episodes
-# from its seed alone, and the two environments differ only in the reward, so the restart's first 5k transitions are its
-# source's (a replay of seeds 20 and 27 outside the book matched bit for bit). The 40 runs trained in one session on
-# a 2-core AMD EPYC, each continuation from its source's checkpoint on that machine, the sources and restarts packed
-# several to a job: 0.8 core-hours in all, by their metadata. Figure 7.11's readings of the curves (how long
-# relabelling stayed at the old policy's return, when starting over led, the updates each took) were made after the
-# runs and are not tests.
+# (`ctrl_cost_weight` 0.25) changed the old policy's return by about 20, and no arm moved from it in 10k new steps: the
+# swing-up spends little torque. Hanging still separated the arms: after 10k new steps, relabel and continue ended at
+# -46 and -48, the stale continuation at -1,315 and -1,589, starting over at -40 and -43. So `relabel-down-above-stale`
+# was expected to decide, and `relabel-down-above-restart` is the direction the book's sources expect, which the pilot
+# did not show; both were declared in `book/runs.toml` before any run of seeds 20-29. (The plan's comment above these
+# experiments first said the pilot chose among three designs; it tried the two above, and the comment now says so.) The
+# restart's `eval_step_offset = 10_000` seeds its evaluation at step k as a continuation's at 10,000 + k, so the three
+# arms meet the same evaluation episodes. The declared tests do not use that pairing: they compare the arms' final
+# returns as two unpaired groups of ten, which is valid, and conservative when paired scores correlate. Here the
+# restart's and the relabelled run's finals correlate across seeds at $r = 0.94$. `relabel-down-above-restart` gives $p
+# = 0.84$ and an IQM difference of -5 [-18, 8]; `relabel-down-above-stale` gives $p = 5.4 \times 10^{-6}$, the smallest
+# p ten seeds a side can give ($1/\binom{20}{10}$), and an IQM difference of 1,090 [903, 1,249]. A paired look, not
+# declared, uses the pairing: starting over ends ahead of the same seed's relabelled run on 8 of 10 seeds, by 4.9 on
+# average (Wilcoxon signed-rank, two-sided $p = 0.027$), a lead the unpaired interval, [-18, 8], cannot see. The arms
+# share more than start states. A run's random phase draws its actions and its episodes from its seed alone, and the two
+# environments differ only in the reward, so the restart's first 5k transitions are its source's (a replay of seeds 20
+# and 27 outside the book matched bit for bit). The 40 runs trained in one session on a 2-core AMD EPYC, each
+# continuation from its source's checkpoint on that machine, the sources and restarts packed several to a job: 0.8
+# core-hours in all, by their metadata. Figure 7.11's readings of the curves (how long relabelling stayed at the old
+# policy's return, when starting over led, the updates each took) were made after the runs and are not tests.
 
 # %%
 restart_config = SACConfig.from_dict(plan.experiments["ch07-relabel-restart"].get("config", {}))
