@@ -1751,11 +1751,14 @@ def share_panels(lines_of) -> None:
     """One panel a perturbation: each (sizes, shares, plot style) line that lines_of(kind) gives, against the size."""
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), sharey=True)
     for ax, kind in zip(axes, ("push", "friction", "mass")):
-        for sizes, shares, style in lines_of(kind):
-            ax.plot(sizes, shares, "o-", **style)
+        for sizes, shares, style in lines_of(kind):  # friction: the scale left, on a log axis (0.9-0.99 spread out)
+            ax.plot(1 - np.asarray(sizes) if kind == "friction" else sizes, shares, "o-", **style)
         ax.axhline(1.0, color="k", lw=0.6, ls=":")
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set(xlabel=perturb.PERTURBATIONS[kind].label, title=kind)
+        if kind == "friction":
+            ax.set(xscale="log", xlabel="friction left (scale = 1 - size; log axis, right: less)")
+            ax.invert_xaxis()
         ax.xaxis.label.set_size(7)
     axes[0].set_ylabel("share of its nominal return")
     axes[0].legend(fontsize=7)
@@ -1798,8 +1801,9 @@ else:
 # %% [markdown]
 # **Figure 7.12.** Chapter 5's HalfCheetah actors (SAC, 300k steps) under perturbations they never met in training:
 # each actor's return as a share of its own nominal return, against the perturbation's size (this cell's own
-# episodes, three a size in full mode; Figure 7.13 below reads the committed ten-episode sweep). Mass's size is the
-# mass added: 1 is twice the mass, -0.5 half of it.
+# episodes, three a size in full mode; Figure 7.13 below reads the committed ten-episode sweep). Friction's axis is
+# the share of friction left, 1 to 0.01, on a log scale. Mass's size is the mass added: 1 is twice the mass, -0.5 half
+# of it.
 #
 # Pushes of 50 N cost these actors almost nothing. The largest push (400 N), and 99% less friction, leave them
 # between a third and four fifths of their return. Mass hurts most: at twice the mass they keep less than
@@ -1885,8 +1889,8 @@ if own_results and robustness_reading.comparison is not None:  # the figures the
 # eight times the mass), as mean (min to max). Each row's p is that perturbation alone, not the declared test.
 #
 # **Figure 7.13.** Every actor of both learners at every size, ten episodes each (`benchmarks/robustness.py`): its
-# return as a share of its own nominal return. The test reads each panel's rightmost points. Mass's sizes run from
-# half the mass (-0.5) to eight times (7).
+# return as a share of its own nominal return, on Figure 7.12's axes. The test reads each panel's rightmost points.
+# Mass's sizes run from half the mass (-0.5) to eight times (7).
 #
 # **SAC's actors were not shown to keep more: the test is not decided** ($p = 0.25$). Both learners hold the
 # nominal task: their actors earn 5,729 to 8,768, and no episode of the sweep ended early. But the three
@@ -1951,7 +1955,8 @@ readings = {name: read_hypothesis(plan, name) for name in STATED}
 for name, stated in STATED.items():
     reading = readings[name]
     state = "pending" if not reading.complete else "decided" if reading.decided else "not decided"
-    seeds_in = f"{reading.seeds_in[0]} and {reading.seeds_in[1]} of the {reading.seeds_declared} declared scores a side in"
+    seeds_in = (f"scores in: {reading.seeds_in[0]} of {reading.seeds_declared} for A, {reading.seeds_in[1]} of "
+                f"{reading.seeds_declared} for B")
     if state == stated:
         print(f"{name}: {state}, as the bullets say, " + (f"p = {reading.comparison.p:.3g}" if reading.complete
                                                           else seeds_in))

@@ -180,7 +180,7 @@ def test_the_chapter_compares_and_measures_what_has_been_committed(chapter, plan
     assert "| pink-trained, exploring: jitter | white-trained, exploring: jitter | 3 v 3 |" not in text  # no white actor
     assert "ch06-twin-q: no exported actor yet" in text and "ch07-lowpass: no exported actor yet" in text
     assert "| seed 0 | push | 200 |" in text and "| seed 0 | mass | 3 |" in text  # Experiment 8, chapter 5's HalfCheetah
-    assert ("note: history-above-plain is pending on these results (0 and 0 of the 10 declared scores a side in); the "
+    assert ("note: history-above-plain is pending on these results (scores in: 0 of 10 for A, 0 of 10 for B); the "
             "bullets call it decided") in text  # made-up results: a note, not a failure
     assert "no sweep of both learners yet" in text  # the Ant sweep is not in this results folder
 
@@ -218,8 +218,8 @@ def test_the_chapter_without_chapter_7_results_says_not_run_yet_everywhere(chapt
     assert "the rule fixed before the follow-up's runs waits for" in text
     for name in ("history-above-plain", "relabel-above-restart", "relabel-above-stale", "relabel-down-above-stale",
                  "relabel-down-above-restart"):  # the bullets give verdicts
-        assert f"note: {name} is pending on these results (0 and 0 of the 10" in text
-    assert "note: sac-keeps-more-under-perturbation is pending on these results (0 and 0 of the 9" in text
+        assert f"note: {name} is pending on these results (scores in: 0 of 10 for A, 0 of 10 for B)" in text
+    assert "note: sac-keeps-more-under-perturbation is pending on these results (scores in: 0 of 9 for A, 0 of 9" in text
     assert "holds no sweep of both learners yet: Figure 7.13 is not drawn" in text
     assert "the settled angles are not measured on these results" in text
     assert "not the book's own results: the findings above are not checked" in text
@@ -233,8 +233,8 @@ def test_a_declared_comparison_read_against_what_the_bullets_say_of_it(chapter, 
     _kept_share_sweep(plan, [0.8, 0.85, 0.9], [0.4, 0.5, 0.6])  # decided here; the bullets say "not decided"
     text = chapter(root)
     assert "history-above-plain: decided, as the bullets say, p = " in text
-    assert ("note: sac-keeps-more-under-perturbation is decided on these results (9 and 9 of the 9 declared scores a "
-            "side in); the bullets call it not decided") in text  # made-up results: a note, not a failure
+    assert ("note: sac-keeps-more-under-perturbation is decided on these results (scores in: 9 of 9 for A, 9 of 9 for "
+            "B); the bullets call it not decided") in text  # made-up results: a note, not a failure
     assert "Figure 7.13 is not drawn" not in text  # the sweep is in: the figure is drawn
     row = row_of(text, "| SAC, 4-step history vs SAC, plain observation |")
     assert "| 10 v 10 |" in row and "decided: p = " in row  # the verdict table shows the declared test's outcome
@@ -245,8 +245,8 @@ def test_a_declared_comparison_the_runs_contradict_prints_a_note_on_made_up_resu
         publish(plan, "h-history4-hopper", seed, BUDGET, 500.0 + 10 * seed)
         publish(plan, "h-plain-hopper-fresh", seed, BUDGET, 2000.0 + 10 * seed)
     text = chapter(_results_with_chapter5(plan))
-    assert ("note: history-above-plain is not decided on these results (10 and 10 of the 10 declared scores a side "
-            "in); the bullets call it decided") in text
+    assert ("note: history-above-plain is not decided on these results (scores in: 10 of 10 for A, 10 of 10 for B); "
+            "the bullets call it decided") in text
 
 
 def _publish_flat(plan, experiment: str, seed: int, first: int, last: int, value: float,
