@@ -64,6 +64,7 @@ from bookhelpers import ch05 as tables
 from IPython.display import display
 from scipy.stats import mannwhitneyu, trim_mean
 
+import softac
 from softac import quick_mode
 from softac.envs import make_env
 from softac.lab import stats
@@ -292,6 +293,7 @@ if not QUICK:
 
 # %%
 plan = load_plan()  # book/runs.toml
+OWN_RESULTS = plan.results_root.resolve() == Path(softac.__file__).resolve().parents[1] / "book" / "results"
 runs = {}  # softac: every robot, with the 300k experiment's longer rows where it has them
 for experiment in ("ch05-robots-100k", "ch05-humanoid-100k", "ch05-robots-300k"):
     runs.update(plan.results(experiment))
@@ -599,9 +601,8 @@ if len(per_cpu) == 2 and all(len(values) == 3 for values in per_cpu.values()):
 # **The declared comparison.** `softac-below-sb3` asks the question with ten runs a side and a test for a loss only.
 # Its softac arm is the book's ten-run SAC set on each robot, shared with chapters 4, 6 and 7; its SB3 arm adds seven
 # runs to `ch05-sb3-100k`. It was declared after some of its runs were in, so its p counts for less than that of a
-# test declared before any run (see the Reproducibility notes). Table 5.5 shows the runs in so far.
-# Table 5.6 gives the test, pending until all of them are in. Its P pools the two robots; Table 5.5 gives each
-# robot's own.
+# test declared before any run (see the Reproducibility notes). Table 5.5 shows each robot's runs, and Table 5.6
+# the test. Its P pools the two robots; Table 5.5 gives each robot's own.
 
 # %%
 readings = {name: stats.read_hypothesis(plan, name) for name, h in plan.hypotheses.items() if h.chapter == 5}
@@ -617,6 +618,27 @@ display(tables.table(stats.verdict_rows(readings.values()),
                      caption="**Table 5.6.** The declared comparison: seeds a side, each learner's median, and, once "
                              "every seed is in, the IQM difference with its interval, each robot's one-sided p, and "
                              "the test's p over both robots."))
+
+# %% [markdown]
+# **No loss is shown: the test is not decided** ($p = 0.51$). On HalfCheetah the medians are close: softac's 4,759
+# against SB3's 4,870. On Hopper softac's is 777 against 723. A random pair of runs favours softac 44 times in 100 on
+# HalfCheetah and 56 on Hopper: near an even 50 on both.
+#
+# Not shown is not the same as none. The interval of each difference says how large a loss the runs leave possible.
+# On HalfCheetah softac's IQM could lie as far as 1,034 below SB3's, about a fifth of it; on Hopper as far as 546
+# below. Ten runs a side rule out a loss larger than that, not a smaller one.
+
+# %%
+if OWN_RESULTS and reading.complete:  # the figures the text quotes
+    verdict = reading.comparison
+    assert not reading.decided and round(verdict.p, 2) == 0.51
+    assert {task: [round(float(np.median(side))) for side in tables.arm_values(reading, task)]
+            for task in reading.hypothesis.tasks} == {"HalfCheetah-v5": [4759, 4870], "Hopper-v5": [777, 723]}
+    assert [round(100 * stats.probability_of_improvement(*tables.arm_values(reading, task)))
+            for task in reading.hypothesis.tasks] == [44, 56]
+    assert [round(verdict.difference_interval[task][0]) for task in reading.hypothesis.tasks] == [-1034, -546]
+    sb3_cheetah_iqm = stats.interquartile_mean(tables.arm_values(reading, "HalfCheetah-v5")[1])
+    assert 0.19 <= 1034 / sb3_cheetah_iqm <= 0.22  # "about a fifth of it"
 
 # %% [markdown]
 # ## Beside the published record
@@ -863,9 +885,8 @@ else:
 # * **The temperature finds its own level on each robot.** It falls from 1 to under a tenth by 30k steps, then parts:
 #   HalfCheetah's climbs again, Ant's and Humanoid's stay near 0.01. That is why SAC learns it.
 # * **Other code, other numbers.** softac's means lie a fifth to over a quarter below Spinning Up's figures in five of
-#   six cells, under other conditions. Against SB3, with the runs added from chapters 4, 6 and 7, softac lies below
-#   on HalfCheetah and above on Hopper so far. The declared ten-a-side test, `softac-below-sb3`, is pending
-#   (Table 5.6).
+#   six cells, under other conditions. Against SB3 with the same hyperparameters, ten runs a side, softac's speed is
+#   not shown to cost return (`softac-below-sb3`, $p = 0.51$, Table 5.6).
 # * **Seeds are a sample.** Summarise them by the mean and range below eight seeds, by the IQM with an interval from
 #   eight, and compare two learners by $P(A > B)$. Three seeds a side cannot reach 5% two-sided (the smallest p is
 #   0.10); a one-sided test fixed in advance can reach 0.05, and ten seeds a side 1/184,756.
@@ -1077,20 +1098,21 @@ display(tables.Table(f"```toml\n{tables.declaration(plan, 'softac-below-sb3')}\n
 # strength. The relabelling p of Algorithm 5.2 is exact while the relabellings number at most 200,000; beyond that
 # it is estimated from 100,000 drawn at random.
 #
-# The cell below keeps the text honest about the test: it records what the text says of each declared comparison
-# and fails if the text claims a decision the reading has not made. A comparison that completes after the text was
-# written prints a note instead.
+# The cell below keeps the text honest about the test: it records what the text says of each declared comparison.
+# On the book's own results it fails if the reading disagrees; on other results (a test's made-up ones) it prints a
+# note instead.
 
 # %%
-CLAIMED = {"softac-below-sb3": "pending"}  # what this chapter's text says of each of its declared comparisons
+CLAIMED = {"softac-below-sb3": "not decided"}  # what this chapter's text says of each of its declared comparisons
 assert set(CLAIMED) == set(readings), "every declared comparison of chapter 5 needs its word in the text"
 for name, said in CLAIMED.items():
-    if said == "pending":  # a comparison that completes after the text was written: a note, not a failure
-        if readings[name].complete:
-            print(f"note: {name} has all its seeds now (decided: {readings[name].decided}); Table 5.6 is its "
-                  "verdict, and the text's 'pending' is out of date")
-    else:  # the text claims a decision: the reading must have made it
-        assert readings[name].complete and readings[name].decided == (said == "decided"), (name, said)
+    state = "pending" if not readings[name].complete else "decided" if readings[name].decided else "not decided"
+    if state == said:
+        print(f"{name}: {state}, as the text says" + (f", p = {readings[name].comparison.p:.3g}"
+                                                      if readings[name].complete else ""))
+    else:
+        assert not OWN_RESULTS, f"{name} is {state}: the text calls it {said}"
+        print(f"note: {name} is {state} on these results; the text calls it {said}")
 
 # %% [markdown]
 # **The bullets, checked.** Each "What we learned" bullet is checked against the results, once all the runs behind
@@ -1118,17 +1140,7 @@ for (env_id, step), said in RECORD.items():
             assert 0.19 <= share <= 0.30, f"the fourth bullet: {env_id} at {step:,} is {share:.1%} below"
     else:
         print(f"not every {env_id} seed is in at {step:,}: the record bullet is not checked there")
-# the fourth bullet: so far softac below SB3 on HalfCheetah and above on Hopper, by each robot's P(softac > SB3)
-SO_FAR = {"HalfCheetah-v5": "below", "Hopper-v5": "above"}
-if reading.complete:
-    print("note: softac-below-sb3 is complete; the fourth bullet's 'so far' is out of date (Table 5.6 is its verdict)")
-else:
-    for task in reading.hypothesis.tasks:
-        a, b = tables.arm_values(reading, task)
-        if len(a) and len(b):
-            improvement = stats.probability_of_improvement(a, b)
-            assert (improvement < 0.5) if SO_FAR[task] == "below" else (improvement > 0.5), \
-                f"the fourth bullet: softac is not {SO_FAR[task]} SB3 so far on {task}: P = {improvement:.2f}"
+# the fourth bullet: against SB3 no loss is shown (the claim itself is checked with CLAIMED above)
 print("the bullets agree with the results they can be checked on")
 
 # %% [markdown]

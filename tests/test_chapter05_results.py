@@ -98,6 +98,7 @@ def test_with_nothing_committed_the_chapter_claims_nothing_and_prices_nothing(mo
     assert "No robot has seeds of both learners yet." in text
     assert table_row(text, "HalfCheetah", "not run yet", "not run yet") and table_row(text, "Hopper", "not run yet")
     assert "0 v 0 of 10" in text and "The ten-seed test is pending." in text
+    assert "note: softac-below-sb3 is pending on these results; the text calls it not decided" in text
     assert "chapter 5's three seeds of each learner are not all in on both robots: Table 5.4 is not shown" in text
     # the bullets: each says it was not checked
     assert "not every Ant seed is in at 100k: 'no seed did' is not checked" in text
@@ -225,25 +226,26 @@ def publish_the_comparison(plan, softac: dict, sb3: dict):
                 publish(plan, experiment, env_id, seed, {50_000: value / 2, 100_000: value})
 
 
-def test_a_declared_comparison_that_completes_after_the_text_prints_a_note_and_its_verdict(monkeypatch, plan):
-    """Ten seeds a side on both robots, interleaved: the chapter says its word "pending" is out of date and shows the
-    verdict (not decided), instead of failing; Table 5.5 gives the IQM with its interval once both sides have eight."""
+def test_a_declared_comparison_read_as_the_text_says_prints_its_verdict(monkeypatch, plan):
+    """Ten seeds a side on both robots, interleaved: not decided, as the text says, and Table 5.6 shows the verdict;
+    Table 5.5 gives the IQM with its interval once both sides have eight."""
     interleaved = {env_id: {seed: 1000.0 + 10 * seed for seed in range(10)} for env_id in ("HalfCheetah-v5", "Hopper-v5")}
     shifted = {env_id: {seed: 1005.0 + 10 * seed for seed in range(10)} for env_id in interleaved}
     publish_the_comparison(plan, interleaved, shifted)
     text = chapter_output(monkeypatch, plan)
-    assert ("note: softac-below-sb3 has all its seeds now (decided: False); Table 5.6 is its verdict, and the text's "
-            "'pending' is out of date") in text
-    assert "note: softac-below-sb3 is complete; the fourth bullet's 'so far' is out of date" in text
+    assert "softac-below-sb3: not decided, as the text says, p = " in text and "note: softac-below-sb3" not in text
     assert "10 v 10 |" in text and "not decided: p = " in text and "complete: no loss is shown." in text
     assert "The declared test has read all its seeds." in text
     row = row_with(text, "Hopper", "10 seeds")  # Table 5.5: ten seeds a side, so the IQM and its bootstrap interval
     assert row.startswith("| Hopper | 1,045 [") and ", 10 seeds | 1,050 [" in row and row.endswith("| yes |")
 
 
-def test_a_bullet_the_results_contradict_stops_the_chapter(monkeypatch, plan):
-    """softac's HalfCheetah seeds wholly above SB3's: "so far softac lies below SB3 on HalfCheetah" is false of them,
-    and the chapter fails on it instead of printing the bullet unchecked."""
-    publish_the_comparison(plan, {"HalfCheetah-v5": {0: 5000.0, 1: 5200.0}}, {"HalfCheetah-v5": {0: 3000.0}})
-    with pytest.raises(AssertionError, match="the fourth bullet"):
-        chapter_output(monkeypatch, plan)
+def test_a_verdict_the_results_contradict_is_named_on_made_up_results(monkeypatch, plan):
+    """Every SB3 seed far above every softac seed: the test decides a loss, which the text does not say. On made-up
+    results the chapter names the disagreement (on the book's own it would fail instead)."""
+    below = {env_id: {seed: 1000.0 + 10 * seed for seed in range(10)} for env_id in ("HalfCheetah-v5", "Hopper-v5")}
+    above = {env_id: {seed: 5000.0 + 10 * seed for seed in range(10)} for env_id in below}
+    publish_the_comparison(plan, below, above)
+    text = chapter_output(monkeypatch, plan)
+    assert "note: softac-below-sb3 is decided on these results; the text calls it not decided" in text
+    assert "decided: softac ends below SB3 (a loss)." in text
