@@ -602,15 +602,15 @@ if len(per_cpu) == 2 and all(len(values) == 3 for values in per_cpu.values()):
 # Its softac arm is the book's ten-run SAC set on each robot, shared with chapters 4, 6 and 7; its SB3 arm adds seven
 # runs to `ch05-sb3-100k`. It was declared after some of its runs were in, so its p counts for less than that of a
 # test declared before any run (see the Reproducibility notes). Table 5.5 shows each robot's runs, and Table 5.6
-# the test. Its P pools the two robots; Table 5.5 gives each robot's own.
+# the test: its one p reads both robots at once, and each robot's own p and difference are beside it.
 
 # %%
 readings = {name: stats.read_hypothesis(plan, name) for name, h in plan.hypotheses.items() if h.chapter == 5}
 reading = readings["softac-below-sb3"]
 display(tables.table(tables.so_far_rows(reading), headline=tables.so_far_headline(reading),
                      caption="**Table 5.5.** softac's SAC and SB3's at 100k steps, the seeds of `softac-below-sb3` "
-                             "in so far: mean (worst to best) while either side has fewer than eight, and each "
-                             "robot's P(softac > SB3) so far."))
+                             "in so far: mean (worst to best) while either side has fewer than eight, the IQM [95% "
+                             "interval] from eight, and each robot's P(softac > SB3)."))
 state = ("decided: softac ends below SB3 (a loss)." if reading.decided
          else "complete: no loss is shown." if reading.complete else "pending.")
 display(tables.table(stats.verdict_rows(readings.values()),
@@ -620,13 +620,17 @@ display(tables.table(stats.verdict_rows(readings.values()),
                              "the test's p over both robots."))
 
 # %% [markdown]
-# **No loss is shown: the test is not decided** ($p = 0.51$). On HalfCheetah the medians are close: softac's 4,759
-# against SB3's 4,870. On Hopper softac's is 777 against 723. A random pair of runs favours softac 44 times in 100 on
-# HalfCheetah and 56 on Hopper: near an even 50 on both.
+# **No loss is shown.** All twenty runs are in. The one-sided test for a loss, over both robots, gives $p = 0.51$, far
+# above the 0.05 it needed (Algorithm 5.2), so it is not decided. A p near 0.5 means the runs lean neither way. On
+# HalfCheetah the medians are close: softac's 4,759 against SB3's 4,870. On Hopper softac's is 777 against 723. A
+# random softac run beats a random SB3 run with probability 0.44 on HalfCheetah and 0.56 on Hopper (P in Table 5.5), as
+# when the two interleave evenly.
 #
-# Not shown is not the same as none. The interval of each difference says how large a loss the runs leave possible.
-# On HalfCheetah softac's IQM could lie as far as 1,034 below SB3's, about a fifth of it; on Hopper as far as 546
-# below. Ten runs a side rule out a loss larger than that, not a smaller one.
+# Not shown is not the same as none. Table 5.6 gives, on each robot, the difference of the interquartile means,
+# IQM(softac) - IQM(SB3), with its 95% bootstrap interval: -340 [-1,034, 554] on HalfCheetah and 37 [-546, 467] on
+# Hopper. A loss beyond the interval's lower end is unlikely on these runs; a smaller one, or none, remains possible.
+# On HalfCheetah that end is a fifth of SB3's IQM of 5,033. On Hopper it is three quarters of SB3's 736, so there ten
+# runs a side say little.
 
 # %%
 if OWN_RESULTS and reading.complete:  # the figures the text quotes
@@ -636,9 +640,12 @@ if OWN_RESULTS and reading.complete:  # the figures the text quotes
             for task in reading.hypothesis.tasks} == {"HalfCheetah-v5": [4759, 4870], "Hopper-v5": [777, 723]}
     assert [round(100 * stats.probability_of_improvement(*tables.arm_values(reading, task)))
             for task in reading.hypothesis.tasks] == [44, 56]
-    assert [round(verdict.difference_interval[task][0]) for task in reading.hypothesis.tasks] == [-1034, -546]
-    sb3_cheetah_iqm = stats.interquartile_mean(tables.arm_values(reading, "HalfCheetah-v5")[1])
-    assert 0.19 <= 1034 / sb3_cheetah_iqm <= 0.22  # "about a fifth of it"
+    assert [[round(verdict.difference[task])] + [round(x) for x in verdict.difference_interval[task]]
+            for task in reading.hypothesis.tasks] == [[-340, -1034, 554], [37, -546, 467]]
+    sb3_iqm = [stats.interquartile_mean(tables.arm_values(reading, task)[1]) for task in reading.hypothesis.tasks]
+    assert [round(x) for x in sb3_iqm] == [5033, 736]
+    shares = [-verdict.difference_interval[task][0] / iqm for task, iqm in zip(reading.hypothesis.tasks, sb3_iqm)]
+    assert 0.19 <= shares[0] <= 0.21 and 0.70 <= shares[1] <= 0.80  # "a fifth", "three quarters"
 
 # %% [markdown]
 # ## Beside the published record
@@ -885,8 +892,9 @@ else:
 # * **The temperature finds its own level on each robot.** It falls from 1 to under a tenth by 30k steps, then parts:
 #   HalfCheetah's climbs again, Ant's and Humanoid's stay near 0.01. That is why SAC learns it.
 # * **Other code, other numbers.** softac's means lie a fifth to over a quarter below Spinning Up's figures in five of
-#   six cells, under other conditions. Against SB3 with the same hyperparameters, ten runs a side, softac's speed is
-#   not shown to cost return (`softac-below-sb3`, $p = 0.51$, Table 5.6).
+#   six cells, under other conditions. Against SB3 with the same hyperparameters, ten runs a side, softac is not
+#   shown to lose return (`softac-below-sb3`, $p = 0.51$). A loss of up to a fifth on HalfCheetah, and of most of
+#   Hopper's return, is not ruled out (Table 5.6).
 # * **Seeds are a sample.** Summarise them by the mean and range below eight seeds, by the IQM with an interval from
 #   eight, and compare two learners by $P(A > B)$. Three seeds a side cannot reach 5% two-sided (the smallest p is
 #   0.10); a one-sided test fixed in advance can reach 0.05, and ten seeds a side 1/184,756.

@@ -196,7 +196,8 @@ def so_far_rows(reading) -> list[dict]:
         interval = min(len(a), len(b)) >= INTERVAL_SEEDS
         both = bool(len(a) and len(b))
         rows.append({"robot": short(task), h.a.label: seeds(a, interval), h.b.label: seeds(b, interval),
-                     f"P({h.a.label} > {h.b.label}) so far": f"{probability_of_improvement(a, b):.2f}" if both else "-",
+                     f"P({h.a.label} > {h.b.label})" + ("" if reading.complete else " so far"):
+                         f"{probability_of_improvement(a, b):.2f}" if both else "-",
                      "overlap": ("yes" if overlap(a, b) else "no") if both else "-"})
     return rows
 
@@ -220,9 +221,11 @@ def so_far_headline(reading) -> str:
         text = "No robot has seeds of both learners yet."
     elif not apart:
         robots = "both robots" if len(compared) == 2 else listing(compared)
-        text = f"So far the two learners' seeds overlap on {robots} ({'; '.join(ranges)})."
+        so_far = "The" if reading.complete else "So far the"
+        text = f"{so_far} two learners' seeds overlap on {robots} ({'; '.join(ranges)})."
     else:
-        text = f"So far {listing(apart)} ({'; '.join(ranges)})."
+        text = f"{'' if reading.complete else 'So far '}{listing(apart)} ({'; '.join(ranges)})."
+        text = text[0].upper() + text[1:]
     if missing:
         text += f" {listing(missing)}: one side has no seed yet."
     return text + (" The declared test has read all its seeds." if reading.complete
