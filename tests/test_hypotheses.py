@@ -229,3 +229,28 @@ def test_a_success_rate_comparison_reads_the_success_column_and_names_a_missing_
     (results / "three/Pendulum-v1_seed0.csv").write_text("step,return_mean\n1000,50\n")  # an env with no success
     with pytest.raises(ValueError, match="no success_rate column"):
         read_hypothesis(plan, "sac-above-td3")
+
+
+def test_the_readme_table_of_declared_comparisons_matches_the_committed_results():
+    """README's 'What the runs found' table is written by hand; each row must say what the committed results say
+    (state, p, each task's IQM difference and interval), and every declared comparison must have its row."""
+    import re
+    from pathlib import Path
+
+    from softac.lab.findings import hypotheses_rows
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    table = {}
+    for line in readme.splitlines():
+        found = re.match(r"\| `([a-z0-9-]+)`: [^|]+\| (\d+) \| ([^|]+) \| ([^|]*) \| ([^|]*) \|$", line)
+        if found:
+            name, chapter, verdict, p, difference = found.groups()
+            table[name] = (int(chapter), verdict.strip(), p.strip(), difference.strip())
+    rows = hypotheses_rows(runs.load_plan())
+    assert set(table) == {row["hypothesis"] for row in rows}, "README's table and the plan name different comparisons"
+    for row in rows:
+        chapter, verdict, p, difference = table[row["hypothesis"]]
+        shown = re.sub(r", P \d\.\d\d", "", row["A - B [95%], P(A > B) per task"])
+        state = re.match(r"(pending|decided|not decided)\b", verdict)
+        assert state and state.group(1) == row["state"], (row["hypothesis"], verdict, row["state"])
+        assert (chapter, p, difference) == (row["chapter"], row["p"], shown), row["hypothesis"]
