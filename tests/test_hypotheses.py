@@ -254,3 +254,9 @@ def test_the_readme_table_of_declared_comparisons_matches_the_committed_results(
         state = re.match(r"(pending|decided|not decided)\b", verdict)
         assert state and state.group(1) == row["state"], (row["hypothesis"], verdict, row["state"])
         assert (chapter, p, difference) == (row["chapter"], row["p"], shown), row["hypothesis"]
+    # the paragraph above the table: how many were tested, how many decided, and that those pass Bonferroni's bound
+    words = {3: "three", 4: "four", 5: "five", 15: "fifteen", 16: "sixteen", 17: "seventeen", 18: "eighteen"}
+    decided = [float(row["p"]) for row in rows if row["state"] == "decided"]
+    claim = f"no correction for testing {words[len(rows)]}; the {words[len(decided)]} decided ones would also pass"
+    assert claim in " ".join(readme.split()), claim
+    assert all(p <= 0.05 / len(rows) for p in decided)
